@@ -1,14 +1,20 @@
-"""Every method through ``stylize(method=...)`` on one content/style pair, side by side.
+"""Every method through ``stylize(method=...)`` on the benchmark pairs, side by side.
 
-    python benchmarks/bm_baselines.py [--steps N] [--points N]
+    python benchmarks/bm_baselines.py [--steps N] [--points N] [--pairs blob-stripes ...]
+    python benchmarks/bm_baselines.py --tsne-sizes 2000 4000 8000   # also time t-SNE against N
 
-Content: the demo blob (smooth colours); style: the demo stripes image. For each
-method: wall time (split by stage for the unwrap routes), the network-free
-palette ratio and pattern distance (``pointstyle.stylize.evaluate_result``), and
-for methods that move points the Chamfer / Hausdorff distance of the result to
-the content relative to its bounding-box diagonal (the "noise sphere" measure).
-Writes ``benchmarks/results/baselines.json``, ``baselines.md`` and
-``baselines_sheet.png``.
+For each pair (``common.pairs``: smooth-coloured shapes, textured images) and
+each method: wall time (split by stage for the unwrap routes), the network-free
+palette ratio, variogram pattern distance and texture distance
+(``pointstyle.stylize.evaluate_result``), the seam and pole ratios (mean
+neighbour colour difference within two spacings of the equirectangular cut
+meridian / of the polar axis, over the mean elsewhere; about 1 where nothing
+is cut), and the Chamfer / Hausdorff distance of the result to the content
+relative to its bounding-box diagonal (the "noise sphere" measure, for methods
+that move points).
+
+Writes ``benchmarks/results/baselines.json``, ``baselines.md``, one sheet per
+pair ``baselines_<pair>.png`` and, with ``--tsne-sizes``, ``baselines_tsne.json``.
 """
 
 from __future__ import annotations
@@ -18,61 +24,88 @@ import sys
 import time
 from pathlib import Path
 
-import torch
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import RESULTS, machine, write_json  # noqa: E402
+from common import PAIRS, RESULTS, machine, pairs, write_json  # noqa: E402
+
+RUNS = {
+    "pointstyle": {},
+    "pointstyle-offsets": {"offsets": True},
+    "reinhard": {"method": "reinhard"},
+    "psnet": {"method": "psnet"},
+    "mazeika-xyz": {"method": "mazeika", "method_options": {"layer": "conv3", "loss": "gram",
+                                                            "style_weight": 2.0 ** 8}},
+    "mazeika-rgb": {"method": "mazeika", "method_options": {"layer": "conv3", "loss": "gram", "optimise": "rgb"}},
+    "unwrap-equirect": {"method": "unwrap-equirect"},
+    "unwrap-tsne": {"method": "unwrap-tsne"},
+}
+
+
+def tsne_scaling(sizes, seed: int = 0) -> list[dict]:
+    """Seconds of the two projections alone against the number of points (demo blob)."""
+    from pointstyle.baselines.unwrap import equirect_project, tsne_project
+    from pointstyle.data.make_demo import demo_content
+
+    rows = []
+    for n in sizes:
+        cloud = demo_content(n, seed=seed)
+        t0 = time.perf_counter()
+        equirect_project(cloud.xyz)
+        t1 = time.perf_counter()
+        tsne_project(cloud.xyz, cloud.normals, seed=seed)
+        t2 = time.perf_counter()
+        rows.append({"points": n, "equirect_s": t1 - t0, "tsne_s": t2 - t1})
+        print(rows[-1], flush=True)
+    return rows
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--points", type=int, default=4000)
+    ap.add_argument("--pairs", nargs="+", default=list(PAIRS))
+    ap.add_argument("--methods", nargs="+", default=list(RUNS), choices=list(RUNS))
+    ap.add_argument("--tsne-sizes", nargs="*", type=int, default=[])
     args = ap.parse_args()
     import pointstyle as ps
-    from pointstyle.data.make_demo import demo_content, demo_style
-    from pointstyle.io import image_to_cloud
+    from pointstyle import geometry, metrics
+    from pointstyle.baselines.unwrap import equirect_seam_bands
     from pointstyle.losses import chamfer_hausdorff
     from pointstyle.render import save_png, sheet
     from pointstyle.stylize import evaluate_result
 
-    content = demo_content(args.points)
-    style = image_to_cloud(demo_style())
-    diag = float((content.xyz.max(0).values - content.xyz.min(0).values).norm())
-    runs = {
-        "pointstyle": {},
-        "pointstyle-offsets": {"offsets": True},
-        "reinhard": {"method": "reinhard"},
-        "psnet": {"method": "psnet"},
-        "mazeika-xyz": {"method": "mazeika", "method_options": {"layer": "conv3", "loss": "gram",
-                                                                "style_weight": 2.0 ** 8}},
-        "mazeika-rgb": {"method": "mazeika", "method_options": {"layer": "conv3", "loss": "gram",
-                                                                "optimise": "rgb"}},
-        "unwrap-equirect": {"method": "unwrap-equirect"},
-        "unwrap-tsne": {"method": "unwrap-tsne"},
-    }
-    rows, columns = [], [("content", content), ("style", style)]
-    for name, kw in runs.items():
-        t0 = time.perf_counter()
-        r = ps.stylize(content, style, steps=args.steps, seed=0, progress=False, **kw)
-        seconds = time.perf_counter() - t0
-        m = evaluate_result(content, style, r.cloud)
-        ch, hd = chamfer_hausdorff(r.cloud.xyz.double(), content.xyz.double())
-        row = {"method": name, "seconds": seconds, "palette_ratio": m["palette_ratio"], "pattern": m["pattern"],
-               "chamfer_rel": float(ch) / diag, "hausdorff_rel": float(hd) / diag,
-               "stages": {k: r.info[k] for k in ("projection", "tsne", "nst", "readback") if k in r.info}}
-        rows.append(row)
-        print(row, flush=True)
-        columns.append((f"{name} ({seconds:.0f} s)", r.cloud))
-    save_png(sheet(columns, size=224), RESULTS / "baselines_sheet.png")
+    rows = []
+    for pair, content, style in pairs(args.pairs, args.points):
+        diag = float((content.xyz.max(0).values - content.xyz.min(0).values).norm())
+        width = 2.0 * geometry.point_spacing(content.xyz.double())
+        seam, poles = equirect_seam_bands(content.xyz, width)
+        columns = [("content", content), ("style", style)]
+        for name in args.methods:
+            t0 = time.perf_counter()
+            r = ps.stylize(content, style, steps=args.steps, seed=0, progress=False, **RUNS[name])
+            seconds = time.perf_counter() - t0
+            m = evaluate_result(content, style, r.cloud)
+            ch, hd = chamfer_hausdorff(r.cloud.xyz.double(), content.xyz.double())
+            on_content = ps.PointCloud(content.xyz, content.normals, r.cloud.rgb)  # seams: judged on the surface
+            row = {"pair": pair, "method": name, "seconds": seconds,
+                   **{k: m[k] for k in ("palette_ratio", "pattern", "texture", "texture_ratio")},
+                   "seam_ratio": metrics.seam_ratio(on_content, seam), "pole_ratio": metrics.seam_ratio(on_content, poles),
+                   "chamfer_rel": float(ch) / diag, "hausdorff_rel": float(hd) / diag,
+                   "stages": {k: r.info[k] for k in ("projection", "tsne", "nst", "readback") if k in r.info}}
+            rows.append(row)
+            print({k: (round(v, 4) if isinstance(v, float) else v) for k, v in row.items()}, flush=True)
+            columns.append((f"{name} ({seconds:.0f} s)", r.cloud))
+        save_png(sheet(columns, size=224), RESULTS / f"baselines_{pair}.png")
     write_json("baselines.json", {"machine": machine(), "steps": args.steps, "points": args.points, "rows": rows})
-    lines = ["| method | s | stages (s) | palette ratio | pattern | Chamfer / diag | Hausdorff / diag |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| pair | method | s | stages (s) | palette ratio | pattern | texture ratio | seam ratio | pole ratio "
+             "| Chamfer / diag | Hausdorff / diag |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         st = ", ".join(f"{k} {v:.1f}" for k, v in r["stages"].items())
-        lines.append(f"| {r['method']} | {r['seconds']:.1f} | {st} | {r['palette_ratio']:.3f} | {r['pattern']:.3f} "
+        lines.append(f"| {r['pair']} | {r['method']} | {r['seconds']:.1f} | {st} | {r['palette_ratio']:.3f} "
+                     f"| {r['pattern']:.3f} | {r['texture_ratio']:.3f} | {r['seam_ratio']:.2f} | {r['pole_ratio']:.2f} "
                      f"| {r['chamfer_rel']:.4f} | {r['hausdorff_rel']:.4f} |")
     (RESULTS / "baselines.md").write_text("\n".join(lines) + "\n")
+    if args.tsne_sizes:
+        write_json("baselines_tsne.json", {"machine": machine(), "rows": tsne_scaling(args.tsne_sizes)})
 
 
 if __name__ == "__main__":

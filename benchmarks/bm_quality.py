@@ -26,35 +26,10 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import RESULTS, machine, write_json  # noqa: E402
-
-
-def smooth_colours(cloud):
-    xyz = cloud.xyz.double()
-    t = (xyz - xyz.min(0).values) / (xyz.max(0).values - xyz.min(0).values)
-    rgb = torch.stack([0.35 + 0.45 * t[:, 0], 0.55 + 0.3 * t[:, 2], 0.8 - 0.4 * t[:, 1]], 1)
-    return cloud.with_rgb(rgb.to(cloud.xyz.dtype))
-
-
-def pairs(quick: bool):
-    import skimage.data
-    import trimesh
-
-    import pointstyle as ps
-    from pointstyle.data.make_demo import demo_content, demo_style
-    from pointstyle.io import image_to_cloud
-
-    blob = demo_content()
-    torus = smooth_colours(ps.PointCloud.from_trimesh(trimesh.creation.torus(1.0, 0.45), 8000, seed=0))
-    out = [("blob-stripes", blob, image_to_cloud(demo_style()))]
-    if not quick:
-        out.append(("blob-coffee", blob, image_to_cloud(skimage.data.coffee())))
-        out.append(("torus-ihc", torus, image_to_cloud(skimage.data.immunohistochemistry())))
-    return out
+from common import PAIRS, RESULTS, machine, pairs, write_json  # noqa: E402
 
 
 METHODS = {
@@ -77,7 +52,7 @@ def main() -> None:
 
     steps = args.steps or (30 if args.quick else StyleConfig().steps)
     rows = []
-    for name, content, style in pairs(args.quick):
+    for name, content, style in pairs(PAIRS[:1] if args.quick else PAIRS):
         c_n, _, _ = _normalised(content, torch.float64)
         h = geometry.point_spacing(c_n.xyz)
         scale = StyleConfig().style_scale

@@ -56,3 +56,43 @@ def write_json(name: str, data: dict[str, Any]) -> Path:
     tmp.write_text(json.dumps(data, indent=2, default=str))
     os.replace(tmp, path)
     return path
+
+
+def smooth_colours(cloud):
+    """The cloud with a smooth colour ramp over its bounding box (a content without texture)."""
+    import torch
+
+    xyz = cloud.xyz.double()
+    t = (xyz - xyz.min(0).values) / (xyz.max(0).values - xyz.min(0).values)
+    rgb = torch.stack([0.35 + 0.45 * t[:, 0], 0.55 + 0.3 * t[:, 2], 0.8 - 0.4 * t[:, 1]], 1)
+    return cloud.with_rgb(rgb.to(cloud.xyz.dtype))
+
+
+PAIRS = ("blob-stripes", "blob-coffee", "torus-ihc")
+
+
+def pairs(names=PAIRS, points: int = 8000):
+    """``(name, content, style)`` of the benchmark pairs: smooth-coloured shapes, textured images.
+
+    - ``blob-stripes``: the demo blob and the demo stripes image (both shipped);
+    - ``blob-coffee``: the demo blob and ``skimage.data.coffee()``, a photograph;
+    - ``torus-ihc``: a trimesh torus with a colour ramp and ``skimage.data.immunohistochemistry()``.
+    """
+    import skimage.data
+    import trimesh
+
+    import pointstyle as ps
+    from pointstyle.data.make_demo import demo_content, demo_style
+    from pointstyle.io import image_to_cloud
+
+    makers = {
+        "blob-stripes": lambda: (demo_content(points), image_to_cloud(demo_style())),
+        "blob-coffee": lambda: (demo_content(points), image_to_cloud(skimage.data.coffee())),
+        "torus-ihc": lambda: (smooth_colours(ps.PointCloud.from_trimesh(trimesh.creation.torus(1.0, 0.45), points,
+                                                                         seed=0)),
+                              image_to_cloud(skimage.data.immunohistochemistry())),
+    }
+    unknown = [n for n in names if n not in makers]
+    if unknown:
+        raise ValueError(f"unknown pair(s) {unknown}; choose from {list(makers)}")
+    return [(n, *makers[n]()) for n in names]

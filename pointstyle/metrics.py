@@ -31,7 +31,8 @@ from scipy.spatial import cKDTree
 
 from .cloud import PointCloud
 
-__all__ = ["lab", "palette_distance", "variogram", "pattern_distance", "evaluate"]
+__all__ = ["lab", "palette_distance", "variogram", "pattern_distance", "local_statistics",
+           "texture_distance", "neighbour_difference", "seam_ratio", "content_preservation", "evaluate"]
 
 ArrayLike = Union[np.ndarray, torch.Tensor, Sequence]
 
@@ -398,6 +399,202 @@ def pattern_distance(
     return _mean_abs(g_r, g_s)
 
 
+# ---------------------------------------------------------------------------- texture (palette-aware pattern)
+def _sliced_w2(a: np.ndarray, b: np.ndarray, projections: int, seed: int) -> float:
+    """Sliced W2 between two ``(n, D)`` / ``(m, D)`` sets on random unit directions
+    (exact 1-D W2 per direction; for ``D = 3`` the same value as :func:`palette_distance`'s
+    estimator up to the choice of directions)."""
+    d = a.shape[1]
+    dirs = np.random.default_rng(seed).normal(size=(projections, d))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    pa = np.sort(a @ dirs.T, axis=0)
+    pb = np.sort(b @ dirs.T, axis=0)
+    ia, ib, w = _quantile_pairing(len(a), len(b))
+    diff = pa[ia] - pb[ib]
+    return float(math.sqrt(max(float((w @ (diff * diff)).sum()) * d / projections, 0.0)))
+
+
+def local_statistics(
+    xyz: ArrayLike,
+    rgb: ArrayLike,
+    radius: float,
+    *,
+    anchors: int = 2000,
+    seed: int = 0,
+) -> np.ndarray:
+    """Lab mean and standard deviation of the colours in a ball around random anchors.
+
+    Args:
+        xyz: ``(N, 3)`` positions.
+        rgb: ``(N, 3)`` colours in ``[0, 1]``.
+        radius: ball radius (same length unit as ``xyz``, positive).
+        anchors: number of random anchor points (all points if ``N`` is smaller).
+        seed: fixes the anchors.
+
+    Returns:
+        ``(A, 6)`` float64: ``L, a, b`` mean then ``L, a, b`` standard deviation of
+        the points within ``radius`` of each anchor (the anchor included).
+    """
+    x = _points("xyz", xyz)
+    c = _colours("rgb", rgb)
+    if c.shape[0] != x.shape[0]:
+        raise ValueError(f"rgb must have shape ({x.shape[0]}, 3) to match xyz, got {tuple(c.shape)}")
+    radius = _positive("radius", radius)
+    anchors = _count("anchors", anchors)
+    colour = _lab_np(c)
+    n = len(x)
+    idx = np.arange(n) if anchors >= n else np.sort(
+        np.random.default_rng(seed).choice(n, size=anchors, replace=False))
+    balls = cKDTree(x).query_ball_point(x[idx], r=radius)
+    out = np.empty((len(idx), 6))
+    for row, members in enumerate(balls):
+        values = colour[members]
+        out[row, :3] = values.mean(0)
+        out[row, 3:] = values.std(0)
+    return out
+
+
+def texture_distance(
+    result: PointCloud,
+    style: PointCloud,
+    *,
+    lags: Sequence[float] = (1, 2, 4, 8, 16),
+    result_unit: Optional[float] = None,
+    style_unit: Optional[float] = None,
+    anchors: int = 2000,
+    projections: int = 64,
+    seed: int = 0,
+) -> float:
+    """How far the result's multi-scale local colour statistics are from the style's, in Lab units.
+
+    At each lag ``r`` the colours within a ball of radius ``r * unit`` around
+    random anchors give a 6-vector (Lab mean and Lab standard deviation,
+    :func:`local_statistics`); the distance at that scale is the sliced W2
+    distance between the result's and the style's sets of such vectors, and the
+    value returned is the mean over lags. Unlike the normalised variogram
+    (:func:`pattern_distance`), which compares only the *shape* of colour
+    variation and so scores a pattern in the wrong colours as well as the right
+    one, this sees palette, contrast and scale together:
+
+    - a palette remap without texture has the right local means but zero local
+      spread: it pays the style's local standard deviation at every scale;
+    - per-point noise in the style's palette has the right spread at the
+      smallest scale, but its local means collapse to the global mean at larger
+      balls while the style's stay spread out: it pays at large scales;
+    - large blobs in colours the style lacks pay in the means at every scale.
+
+    Units as in :func:`pattern_distance`: one unit stands for the same length of
+    the pattern on both clouds.
+
+    Returns:
+        A non-negative float (0 for identical clouds), Lab units.
+    """
+    result = _cloud("result", result)
+    style = _cloud("style", style)
+    lag = _lags(lags)
+    from .geometry import point_spacing
+
+    ru = _positive("result_unit", point_spacing(result.xyz) if result_unit is None else result_unit)
+    su = _positive("style_unit", point_spacing(style.xyz) if style_unit is None else style_unit)
+    values = []
+    for k, r in enumerate(lag):
+        a = local_statistics(result.xyz, result.rgb, r * ru, anchors=anchors, seed=seed)
+        b = local_statistics(style.xyz, style.rgb, r * su, anchors=anchors, seed=seed)
+        values.append(_sliced_w2(a, b, projections, seed + k))
+    return float(np.mean(values))
+
+
+# ---------------------------------------------------------------------------- seams
+def neighbour_difference(xyz: ArrayLike, rgb: ArrayLike, *, k: int = 8) -> np.ndarray:
+    """Mean Lab distance (Delta E 1976) from each point to its ``k`` nearest neighbours.
+
+    A colour seam (an unwrap's cut, a texture atlas border) shows as a band of
+    high values on an otherwise smooth field.
+
+    Returns:
+        ``(N,)`` float64, Lab units.
+    """
+    x = _points("xyz", xyz, min_points=2)
+    c = _colours("rgb", rgb)
+    if c.shape[0] != x.shape[0]:
+        raise ValueError(f"rgb must have shape ({x.shape[0]}, 3) to match xyz, got {tuple(c.shape)}")
+    k = min(_count("k", k), len(x) - 1)
+    colour = _lab_np(c)
+    _, nbr = cKDTree(x).query(x, k=k + 1)
+    return np.linalg.norm(colour[nbr[:, 1:]] - colour[:, None, :], axis=2).mean(1)
+
+
+def seam_ratio(cloud: PointCloud, band: ArrayLike, *, k: int = 8) -> float:
+    """Mean neighbour colour difference inside ``band`` over the mean outside it.
+
+    Args:
+        cloud: the coloured cloud.
+        band: ``(N,)`` boolean mask of the points near a suspected seam (e.g.
+            within two spacings of an equirectangular unwrap's cut meridian).
+        k: neighbours per point (:func:`neighbour_difference`).
+
+    Returns:
+        About 1 where the band is like the rest of the surface; above 1 where
+        colour jumps across it. ``nan`` if either side is empty or the outside
+        is constant.
+    """
+    cloud = _cloud("cloud", cloud)
+    mask = _to_numpy("band", band).astype(bool).reshape(-1)
+    if mask.shape[0] != cloud.xyz.shape[0]:
+        raise ValueError(f"band must have {cloud.xyz.shape[0]} entries (one per point), got {mask.shape[0]}")
+    if not mask.any() or mask.all():
+        return float("nan")
+    d = neighbour_difference(cloud.xyz, cloud.rgb, k=k)
+    outside = float(d[~mask].mean())
+    return float(d[mask].mean() / outside) if outside > 0 else float("nan")
+
+
+# ---------------------------------------------------------------------------- content
+def content_preservation(content: PointCloud, result: PointCloud, *, k: int = 16) -> dict:
+    """How much of the content a result keeps: luminance structure and, for moved points, geometry.
+
+    Args:
+        content: the input cloud.
+        result: the output cloud, point for point (same ``N``).
+        k: neighbours for the normals re-estimated on a moved result.
+
+    Returns:
+        A dict of floats:
+
+        - ``"luminance_corr"``: Pearson correlation of the Lab lightness of
+          content and result per point (1: the content's light and dark kept;
+          ``nan`` if either is constant);
+        - ``"chamfer_rel"``, ``"hausdorff_rel"``: symmetric Chamfer (mean of the
+          two mean nearest-neighbour distances) and Hausdorff distance of the
+          result's points to the content's, over the content's bounding-box
+          diagonal (0 when no point moved);
+        - ``"normal_consistency"``: mean ``|n_result . n_content|`` with the
+          result's normals re-estimated from its points (1 when no point moved).
+    """
+    content = _cloud("content", content)
+    result = _cloud("result", result)
+    if len(result) != len(content):
+        raise ValueError(f"result has {len(result)} points, content {len(content)}: they must correspond")
+    lc = _lab_np(_colours("content.rgb", content.rgb))[:, 0]
+    lr = _lab_np(_colours("result.rgb", result.rgb))[:, 0]
+    corr = float(np.corrcoef(lc, lr)[0, 1]) if lc.std() > 1e-9 and lr.std() > 1e-9 else float("nan")
+    xc = _points("content.xyz", content.xyz)
+    xr = _points("result.xyz", result.xyz)
+    diag = float(np.linalg.norm(xc.max(0) - xc.min(0))) or 1.0
+    if np.array_equal(xc, xr):
+        return {"luminance_corr": corr, "chamfer_rel": 0.0, "hausdorff_rel": 0.0, "normal_consistency": 1.0}
+    d_rc, _ = cKDTree(xc).query(xr)
+    d_cr, _ = cKDTree(xr).query(xc)
+    from .geometry import estimate_normals
+
+    n_r = estimate_normals(xr, k=min(k, len(xr) - 1))
+    n_c = _to_numpy("content.normals", content.normals)
+    n_c = n_c / np.linalg.norm(n_c, axis=1, keepdims=True).clip(1e-12)
+    return {"luminance_corr": corr, "chamfer_rel": float(0.5 * (d_rc.mean() + d_cr.mean()) / diag),
+            "hausdorff_rel": float(max(d_rc.max(), d_cr.max()) / diag),
+            "normal_consistency": float(np.abs((n_r * n_c).sum(1)).mean())}
+
+
 def evaluate(
     content: PointCloud,
     style: PointCloud,
@@ -434,6 +631,10 @@ def evaluate(
           both are 0, ``inf`` if only the content matched it already).
         - ``"pattern"``: :func:`pattern_distance` (result, style).
         - ``"pattern_content"``: the same for (content, style).
+        - ``"texture"``: :func:`texture_distance` (result, style), Lab units.
+        - ``"texture_content"``: the same for (content, style).
+        - ``"texture_ratio"``: ``texture / texture_content`` (below 1: nearer the
+          style's multi-scale local colour statistics than the content was).
         - ``"variogram_result"``, ``"variogram_style"``: lists of ``gamma`` per lag.
         - ``"lags"``: the lags, as a list.
     """
@@ -450,12 +651,18 @@ def evaluate(
     g_s, _ = _cloud_variogram(style, lag, style_unit, "style", anchors, seed)
     g_r, _ = _cloud_variogram(result, lag, result_unit, "result", anchors, seed)
     g_c, _ = _cloud_variogram(content, lag, result_unit, "result", anchors, seed)
+    tex_kw = dict(lags=lag, result_unit=result_unit, style_unit=style_unit, anchors=min(anchors, 2000), seed=seed)
+    texture = texture_distance(result, style, **tex_kw)
+    texture_content = texture_distance(content, style, **tex_kw)
     return {
         "palette": float(palette),
         "palette_content": float(palette_content),
         "palette_ratio": float(ratio),
         "pattern": _mean_abs(g_r, g_s),
         "pattern_content": _mean_abs(g_c, g_s),
+        "texture": texture,
+        "texture_content": texture_content,
+        "texture_ratio": texture / texture_content if texture_content > 0 else float("nan"),
         "variogram_result": [float(v) for v in g_r],
         "variogram_style": [float(v) for v in g_s],
         "lags": [float(v) for v in lag],

@@ -32,7 +32,7 @@ from .io import as_cloud
 __all__ = ["StyleConfig", "StyleResult", "stylize", "prepare_style", "evaluate_result", "sampling_regularity", "LOSSES"]
 
 #: style losses understood by ``StyleConfig.style_loss``
-LOSSES = ("gram", "swd", "nnfm")
+LOSSES = ("gram", "swd", "gram+swd", "nnfm")
 
 
 @dataclass
@@ -253,6 +253,15 @@ class _Normalised(torch.nn.Module):
         return self.loss(features) / self.scale
 
 
+class _Sum(torch.nn.Module):
+    def __init__(self, *losses: torch.nn.Module) -> None:
+        super().__init__()
+        self.losses = torch.nn.ModuleList(losses)
+
+    def forward(self, features: torch.Tensor) -> torch.Tensor:
+        return sum(loss(features) for loss in self.losses)
+
+
 def _style_term(kind: str, style_features: torch.Tensor, cfg: StyleConfig, round_: int = 0,
                 n: Optional[int] = None) -> torch.nn.Module:
     """A style loss against fixed style features, divided by the style's own scale."""
@@ -271,6 +280,8 @@ def _style_term(kind: str, style_features: torch.Tensor, cfg: StyleConfig, round
         return _Normalised(sw, float((style_features ** 2).mean()))
     if kind == "nnfm":
         return _Normalised(NNFMLoss(style_features), 1.0)
+    if kind == "gram+swd":
+        return _Sum(_style_term("gram", style_features, cfg, round_, n), _style_term("swd", style_features, cfg, round_, n))
     raise ValueError(f"style_loss must be one of {LOSSES}, got {kind!r}")
 
 
@@ -476,7 +487,7 @@ def stylize(
     round_ = 0
     window_start = 0  # the plateau test only compares losses under the same slices
     for step in bar:
-        if (cfg.optimizer == "lbfgs" and cfg.style_loss == "swd" and cfg.resample_every
+        if (cfg.optimizer == "lbfgs" and "swd" in cfg.style_loss and cfg.resample_every
                 and step > 0 and step % cfg.resample_every == 0):
             # new random slices: the sliced Wasserstein estimate stays unbiased
             # over the run, and L-BFGS restarts on the new objective

@@ -20,10 +20,15 @@ from pointstyle import PointCloud
 from pointstyle.baselines import reinhard
 from pointstyle.metrics import (
     _orthonormal_directions,
+    content_preservation,
     evaluate,
     lab,
+    local_statistics,
+    neighbour_difference,
     palette_distance,
     pattern_distance,
+    seam_ratio,
+    texture_distance,
     variogram,
 )
 
@@ -227,6 +232,85 @@ def test_pattern_distance_tells_stripes_from_noise():
     assert pattern_distance(resampled, style, result_unit=2 * pitch, style_unit=pitch, **kw) > 3 * same_u
 
 
+# ---------------------------------------------------------------------------- texture
+def test_local_statistics_are_ball_means_and_stds():
+    xyz, pitch = _grid(12)
+    rgb = np.random.default_rng(3).random((len(xyz), 3))
+    stats = local_statistics(xyz, rgb, 1.5 * pitch, anchors=10_000)
+    c = rgb2lab(rgb)
+    for i in (0, 37, 143):
+        ball = np.linalg.norm(xyz - xyz[i], axis=1) <= 1.5 * pitch
+        np.testing.assert_allclose(stats[i, :3], c[ball].mean(0), atol=1e-9)
+        np.testing.assert_allclose(stats[i, 3:], c[ball].std(0), atol=1e-9)
+
+
+def test_texture_distance_ranks_stripes_remap_noise_and_wrong_colours():
+    n = 48
+    xyz, pitch = _grid(n)
+    period = 8 * pitch
+    style = _cloud(xyz, _stripes(xyz, period))
+    xr = _random_plane(n * n, seed=6)
+    kw = dict(lags=(1, 2, 4, 8), result_unit=pitch, style_unit=pitch, anchors=800)
+    rgb = _stripes(xr, period)
+    same = texture_distance(_cloud(xr, rgb), style, **kw)
+    # the style's palette, as per-point noise: right colours, wrong scale
+    noise = texture_distance(_cloud(xr, rgb[np.random.default_rng(1).permutation(len(xr))]), style, **kw)
+    # a flat mean colour (a palette remap of a smooth content): no local variation at all
+    flat = texture_distance(_cloud(xr, np.tile(rgb.mean(0), (len(xr), 1))), style, **kw)
+    # the right stripes in colours the style lacks
+    wrong = texture_distance(_cloud(xr, np.where(rgb > 0.5, [0.1, 0.9, 0.2], [0.9, 0.1, 0.8])), style, **kw)
+    assert texture_distance(style, style, **kw) == 0.0
+    assert same < 0.2 * min(noise, flat, wrong)
+    # noise matches the smallest ball (about one stripe colour's share), so it beats flat there but not beyond
+    small = dict(kw, lags=(0.75,))
+    assert texture_distance(_cloud(xr, rgb[np.random.default_rng(1).permutation(len(xr))]), style, **small) < \
+        texture_distance(_cloud(xr, np.tile(rgb.mean(0), (len(xr), 1))), style, **small)
+    # the pattern's scale is seen: stripes of twice the period are further than the right ones
+    double = texture_distance(_cloud(xr, _stripes(xr, 2 * period)), style, **kw)
+    assert double > 3 * same
+
+
+# ---------------------------------------------------------------------------- seams
+def test_neighbour_difference_and_seam_ratio_find_a_colour_jump():
+    xyz = _random_plane(3000, seed=4)
+    smooth = np.c_[0.2 + 0.6 * xyz[:, 0], 0.5 * np.ones(len(xyz)), 0.3 + 0.4 * xyz[:, 1]]
+    cut = smooth.copy()
+    cut[xyz[:, 0] > 0.5, 0] = 0.2 + 0.6 * (xyz[xyz[:, 0] > 0.5, 0] - 0.5)  # the ramp restarts at x = 0.5
+    band = np.abs(xyz[:, 0] - 0.5) < 0.03
+    assert np.all(neighbour_difference(xyz, np.full((len(xyz), 3), 0.4)) == 0.0)
+    d = neighbour_difference(xyz, cut, k=8)
+    assert d.shape == (len(xyz),) and d[band].mean() > 5 * d[~band].mean()
+    assert seam_ratio(_cloud(xyz, cut), band) > 5.0
+    assert 0.8 < seam_ratio(_cloud(xyz, smooth), band) < 1.25
+    assert math.isnan(seam_ratio(_cloud(xyz, smooth), np.zeros(len(xyz), bool)))
+    with pytest.raises(ValueError, match="band"):
+        seam_ratio(_cloud(xyz, smooth), band[:-1])
+
+
+# ---------------------------------------------------------------------------- content
+def test_content_preservation_on_known_cases():
+    rng = np.random.default_rng(2)
+    x = rng.normal(size=(2000, 3))
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    rgb = np.c_[0.2 + 0.6 * (x[:, 2] + 1) / 2, np.full(2000, 0.4), np.full(2000, 0.5)]
+    c = PointCloud.create(x, x, rgb)
+    same = content_preservation(c, c)
+    assert same["luminance_corr"] == pytest.approx(1.0) and same["chamfer_rel"] == 0.0
+    assert same["normal_consistency"] == 1.0 and same["hausdorff_rel"] == 0.0
+    inverted = content_preservation(c, PointCloud.create(x, x, rgb[:, ::-1].copy() * 0 + (1 - rgb)))
+    assert inverted["luminance_corr"] < -0.9
+    # a rigid shift of 0.01: Chamfer and Hausdorff are 0.01 / diagonal at most, normals unchanged
+    diag = float(np.linalg.norm(x.max(0) - x.min(0)))
+    moved = content_preservation(c, PointCloud.create(x + [0.01, 0, 0], x, rgb))
+    assert 0 < moved["chamfer_rel"] <= 0.01 / diag + 1e-9 and moved["hausdorff_rel"] <= 0.01 / diag + 1e-9
+    assert moved["normal_consistency"] > 0.98
+    # a noise ball: far from the surface, normals at random
+    noisy = content_preservation(c, PointCloud.create(rng.normal(size=(2000, 3)), x, rgb))
+    assert noisy["chamfer_rel"] > 0.1 and noisy["normal_consistency"] < 0.8
+    with pytest.raises(ValueError, match="correspond"):
+        content_preservation(c, PointCloud.create(x[:10], x[:10], rgb[:10]))
+
+
 # ---------------------------------------------------------------------------- reinhard and evaluate
 def _reinhard_pair():
     rng = np.random.default_rng(8)
@@ -266,7 +350,9 @@ def test_evaluate_reports_consistent_values():
     result = reinhard(content, style)
     m = evaluate(content, style, result, anchors=300)
     assert set(m) == {"palette", "palette_content", "palette_ratio", "pattern", "pattern_content",
-                      "variogram_result", "variogram_style", "lags"}
+                      "texture", "texture_content", "texture_ratio", "variogram_result", "variogram_style", "lags"}
+    assert m["texture"] == pytest.approx(texture_distance(result, style, anchors=300))
+    assert m["texture_ratio"] == pytest.approx(m["texture"] / m["texture_content"])
     assert m["palette"] == pytest.approx(palette_distance(result, style))
     assert m["palette_content"] == pytest.approx(palette_distance(content, style))
     assert m["palette_ratio"] == pytest.approx(m["palette"] / m["palette_content"])

@@ -21,6 +21,7 @@ from pointstyle.baselines import unwrap_transfer  # noqa: E402
 from pointstyle.baselines import vgg  # noqa: E402
 from pointstyle.baselines.unwrap import (  # noqa: E402
     equirect_project,
+    equirect_seam_bands,
     flat_cloud_to_image,
     rasterise,
     tsne_project,
@@ -190,3 +191,26 @@ def test_unwrap_transfer_accepts_flat_style_cloud(sphere, style_image):
 def test_unwrap_transfer_bad_projection(sphere, style_image):
     with pytest.raises(ValueError, match="projection must be"):
         unwrap_transfer(sphere, style_image, projection="cube")
+
+
+def test_seam_bands_are_where_the_equirect_image_is_cut_and_squashed():
+    rng = np.random.default_rng(0)
+    p = rng.normal(size=(20000, 3))
+    p /= np.linalg.norm(p, axis=1, keepdims=True)
+    p += np.array([2.0, -1.0, 0.5])  # bands are about the centroid
+    m, n = 64, 32
+    uv = equirect_project(p, (m, n))
+    seam, poles = equirect_seam_bands(p, 0.1)  # one pixel column is 2 pi / 64 = 0.098 wide at the equator
+    assert 0 < seam.sum() < 0.07 * len(p) and 0 < poles.sum() < 0.01 * len(p)
+    # seam points sit on the image's left and right border columns, pole points on its top and bottom rows
+    # (away from the poles, where every longitude meets)
+    c = p - p.mean(0)
+    away = seam & (np.hypot(c[:, 0], c[:, 1]) > 0.9)
+    assert away.sum() > 0.25 * seam.sum()
+    assert np.all((uv[away, 0] <= 1) | (uv[away, 0] >= m - 2))
+    assert np.all((uv[poles, 1] <= 1) | (uv[poles, 1] >= n - 2))
+    # and the border columns at mid latitudes are in the seam band
+    border = (uv[:, 0] == 0) | (uv[:, 0] == m - 1)
+    assert seam[border & (np.hypot(c[:, 0], c[:, 1]) > 0.9)].mean() > 0.95
+    with pytest.raises(ValueError, match="width"):
+        equirect_seam_bands(p, 0.0)

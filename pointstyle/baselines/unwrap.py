@@ -45,6 +45,7 @@ from .vgg import fill_empty, gatys, load_vgg19
 
 __all__ = [
     "equirect_project",
+    "equirect_seam_bands",
     "tsne_project",
     "rasterise",
     "unwrap_transfer",
@@ -113,6 +114,28 @@ def equirect_project(xyz: Any, size: Sequence[int] = DEFAULT_SIZES["equirect"]) 
     u = np.floor(m * (phi + math.pi) / (2.0 * math.pi)).astype(np.int64) % m
     v = np.minimum(np.floor(n * theta / math.pi).astype(np.int64), n - 1)
     return np.stack([u, v], axis=1)
+
+
+def equirect_seam_bands(xyz: Any, width: float) -> tuple[np.ndarray, np.ndarray]:
+    """The points an equirectangular unwrap (:func:`equirect_project`) cuts or squashes.
+
+    Args:
+        xyz: ``(P, 3)`` positions.
+        width: half-width of each band, in the units of ``xyz`` (e.g. two point spacings).
+
+    Returns:
+        ``(seam, poles)``: boolean ``(P,)`` masks of the points within ``width`` of
+        the cut half-plane (``phi = +-pi``: ``x < 0``, ``|y| < width`` about the
+        centroid), and of the points within ``width`` of the polar axis (the
+        ``z`` line through the centroid, where one pixel row holds a whole ring).
+    """
+    p = _as_numpy("xyz", xyz)
+    if not (width > 0 and math.isfinite(width)):
+        raise ValueError(f"width must be a positive number, got {width}")
+    c = p - p.mean(axis=0)
+    seam = (c[:, 0] < 0) & (np.abs(c[:, 1]) < width)
+    poles = np.hypot(c[:, 0], c[:, 1]) < width
+    return seam, poles
 
 
 def _normalised_xyz(p: np.ndarray) -> np.ndarray:
