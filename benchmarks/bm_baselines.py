@@ -3,7 +3,7 @@
     python benchmarks/bm_baselines.py [--steps N] [--points N] [--pairs blob-stripes ...]
     python benchmarks/bm_baselines.py --tsne-sizes 2000 4000 8000   # also time t-SNE against N
 
-For each pair (``common.pairs``: smooth-coloured shapes, textured images) and
+For each pair (``pointstyle.bench.pairs``: smooth-coloured shapes, textured images) and
 each method: wall time (split by stage for the unwrap routes), the network-free
 palette ratio, variogram pattern distance and texture distance
 (``pointstyle.stylize.evaluate_result``), the seam and pole ratios (mean
@@ -25,7 +25,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import PAIRS, RESULTS, machine, pairs, write_json  # noqa: E402
+from common import RESULTS, machine, write_json  # noqa: E402
 
 RUNS = {
     "pointstyle": {},
@@ -62,12 +62,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--points", type=int, default=4000)
-    ap.add_argument("--pairs", nargs="+", default=list(PAIRS))
+    ap.add_argument("--pairs", nargs="+", default=["blob-stripes", "blob-coffee", "torus-ihc", "ant-chelsea"])
     ap.add_argument("--methods", nargs="+", default=list(RUNS), choices=list(RUNS))
     ap.add_argument("--tsne-sizes", nargs="*", type=int, default=[])
     args = ap.parse_args()
     import pointstyle as ps
     from pointstyle import geometry, metrics
+    from pointstyle.bench import pairs
     from pointstyle.baselines.unwrap import equirect_seam_bands
     from pointstyle.losses import chamfer_hausdorff
     from pointstyle.render import save_png, sheet

@@ -1,11 +1,12 @@
 """Quality: palette and pattern of each method on content/style pairs.
 
-    python benchmarks/bm_quality.py            # 3 pairs x 5 methods (about 10 minutes here)
+    python benchmarks/bm_quality.py            # 4 pairs x 5 methods (about 15 minutes here)
     python benchmarks/bm_quality.py --quick    # 1 pair, 30 steps
 
 For each pair the content is a smooth-coloured shape and the style a textured
-image. Methods: pointstyle's default (weight-free oriented patch pyramid +
-sliced Wasserstein), the tangent-frame ``local`` network with random weights, the
+image (``pointstyle.bench.pairs``). Methods: pointstyle's default (weight-free
+oriented patch pyramid + sliced Wasserstein + palette term), the same with Gram
+losses, the tangent-frame ``local`` network with random weights, the
 Mazeika-Whitehead ``pointnet-mw`` with random weights, and a plain Lab
 mean/std (Reinhard) recolour. Metrics (``pointstyle.metrics``, no network):
 
@@ -13,7 +14,12 @@ mean/std (Reinhard) recolour. Metrics (``pointstyle.metrics``, no network):
   content -> style (lower is better; the bar is 0.5);
 - ``pattern``: mean |variogram(result) - variogram(style)| over lags of 1, 2,
   4, 8, 16 content spacings, both measured in the content's normalised frame
-  with the style laid at ``style_scale`` (lower is better).
+  with the style laid at ``style_scale`` (lower is better). It compares the
+  shape of colour variation only, so a pattern in the wrong colours scores as
+  well as in the right ones;
+- ``texture``: palette-aware multi-scale local colour statistics (Lab mean and
+  standard deviation in balls of 1-16 spacings, sliced W2 against the style's),
+  Lab units (lower is better); ``texture_ratio`` divides by the content's.
 
 Writes ``benchmarks/results/quality.json``, ``quality.md`` and one sheet PNG
 per pair (``quality_<pair>.png``) with every method from two views.
@@ -29,11 +35,12 @@ from pathlib import Path
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import PAIRS, RESULTS, machine, pairs, write_json  # noqa: E402
+from common import RESULTS, machine, write_json  # noqa: E402
 
 
 METHODS = {
     "pointstyle": {},
+    "pointstyle-gram": {"style_loss": "gram", "palette_weight": 1.0},
     "local-random": {"network": "local"},
     "pointnet-mw": {"network": "pointnet-mw"},
 }
@@ -46,13 +53,14 @@ def main() -> None:
     args = ap.parse_args()
     import pointstyle as ps
     from pointstyle import geometry, metrics
+    from pointstyle.bench import PAIR_NAMES, pairs
     from pointstyle.baselines import reinhard
     from pointstyle.render import save_png, sheet
     from pointstyle.stylize import StyleConfig, _normalised, prepare_style, sampling_regularity
 
     steps = args.steps or (30 if args.quick else StyleConfig().steps)
     rows = []
-    for name, content, style in pairs(PAIRS[:1] if args.quick else PAIRS):
+    for name, content, style in pairs(PAIR_NAMES[:1] if args.quick else PAIR_NAMES):
         c_n, _, _ = _normalised(content, torch.float64)
         h = geometry.point_spacing(c_n.xyz)
         scale = StyleConfig().style_scale
@@ -72,21 +80,24 @@ def main() -> None:
                    "steps": None if r is None else r.steps - 1,
                    "network_init": None if r is None else r.info["network_init"],
                    **{k: m[k] for k in ("palette", "palette_content", "palette_ratio", "pattern",
-                                        "pattern_content")},
+                                        "pattern_content", "texture", "texture_content", "texture_ratio")},
                    "variogram_result": m["variogram_result"], "variogram_style": m["variogram_style"],
                    "lags": m["lags"]}
             rows.append(row)
-            print(f"{name:14s} {method:13s} palette_ratio={row['palette_ratio']:.3f} pattern={row['pattern']:.3f} "
-                  f"(content {row['pattern_content']:.3f}) {seconds:.1f}s", flush=True)
+            print(f"{name:14s} {method:15s} palette_ratio={row['palette_ratio']:.3f} pattern={row['pattern']:.3f} "
+                  f"(content {row['pattern_content']:.3f}) texture={row['texture']:.2f} "
+                  f"(content {row['texture_content']:.2f}) {seconds:.1f}s", flush=True)
             columns.append((f"{method} ({seconds:.0f} s)", cloud))
         save_png(sheet(columns, size=256), RESULTS / f"quality_{name}{'_quick' if args.quick else ''}.png")
     tag = "_quick" if args.quick else ""
     write_json(f"quality{tag}.json", {"machine": machine(), "steps": steps, "rows": rows})
-    lines = ["| pair | method | palette ratio (<= 0.5 wanted) | pattern distance | content's pattern distance | s |",
-             "|---|---|---|---|---|---|"]
+    lines = ["| pair | method | palette ratio (<= 0.5 wanted) | pattern distance (content's) "
+             "| texture distance, Lab (content's) | texture ratio | s |",
+             "|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['pair']} | {r['method']} | {r['palette_ratio']:.3f} | {r['pattern']:.3f} | "
-                     f"{r['pattern_content']:.3f} | {r['seconds']:.1f} |")
+        lines.append(f"| {r['pair']} | {r['method']} | {r['palette_ratio']:.3f} | {r['pattern']:.3f} "
+                     f"({r['pattern_content']:.3f}) | {r['texture']:.2f} ({r['texture_content']:.2f}) "
+                     f"| {r['texture_ratio']:.3f} | {r['seconds']:.1f} |")
     (RESULTS / f"quality{tag}.md").write_text("\n".join(lines) + "\n")
 
 

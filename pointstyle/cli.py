@@ -4,6 +4,7 @@
                         [--style-scale X] [--offsets] [--render OUT.png] [--force]
     pointstyle demo --out DIR [--steps N] [--force]
     pointstyle render CLOUD --output X.png [--force]
+    pointstyle bench --suite quick|full --out DIR
 
 Every output is checked before any work starts (an existing file is kept
 unless ``--force``), and written atomically, so a failed run leaves nothing
@@ -152,6 +153,20 @@ def _cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import run_suite
+
+    out = Path(args.out)
+    parent = out.parent if str(out.parent) else Path(".")
+    if not parent.is_dir():
+        raise FileNotFoundError(f"{parent}: output folder's parent does not exist")
+    summary = run_suite(args.suite, out)
+    front = [f"{a['method']} {a['points']}" for a in summary["accuracy"] if a["pareto"]]
+    print(f"wrote {out / 'runs.csv'}, {out / 'summary.json'} and the charts speed_accuracy.png, scaling.png, "
+          f"stability.png; Pareto front (seconds vs texture ratio): {', '.join(front) or 'empty'}")
+    return 0
+
+
 def _add_style_options(p: argparse.ArgumentParser, steps_default: int) -> None:
     p.add_argument("--steps", type=int, default=steps_default, help="optimiser steps at most")
     p.add_argument("--seed", type=int, default=0, help="seed of everything random")
@@ -196,6 +211,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--size", type=int, default=384)
     r.add_argument("--force", action="store_true")
     r.set_defaults(func=_cmd_render)
+
+    b = sub.add_parser("bench", help="run the benchmark suite: speed vs accuracy, scaling, stability")
+    b.add_argument("--suite", default="quick", help="quick (under 10 minutes) or full (hours, resumable)")
+    b.add_argument("--out", required=True, help="output folder (a rerun resumes from the runs found there)")
+    b.set_defaults(func=_cmd_bench)
     return parser
 
 

@@ -55,14 +55,18 @@ class StyleConfig:
     """Seed of the network's random initialisation."""
     layers: Optional[Sequence[str]] = None
     """Taps whose features are matched to the style; default every per-point tap."""
-    style_loss: str = "gram"
-    """Loss between result and style features at each tap: ``"gram"`` (Gatys: Gram matrices) or
-    ``"swd"`` (sliced Wasserstein: the whole feature distribution, Heitz et al. 2021)."""
+    style_loss: str = "swd"
+    """Loss between result and style features at each tap: ``"swd"`` (sliced Wasserstein: the whole
+    feature distribution, Heitz et al. 2021; best on photographs), ``"gram"`` (Gatys: Gram matrices;
+    best on regular periodic patterns such as stripes, use it with ``palette_weight=1``),
+    ``"gram+swd"`` (both) or ``"nnfm"`` (nearest-neighbour feature matching)."""
     style_weight: float = 1.0
     """Weight of the style term. Each tap's loss is divided by the style's own scale at that tap
     (mean squared Gram entry, or mean squared projected feature), so taps weigh alike."""
-    palette_weight: float = 1.0
-    """Weight of a palette term: sliced Wasserstein distance between result and style colours."""
+    palette_weight: float = 16.0
+    """Weight of a palette term: sliced Wasserstein distance between result and style colours. High
+    (16) by default: with ``style_loss="swd"`` it removes off-palette specks that the patch
+    distributions alone allow (``benchmarks/results/quality.md``)."""
     projections: int = 64
     """Random directions of the sliced Wasserstein losses (fixed by ``seed``)."""
     resample_every: int = 10

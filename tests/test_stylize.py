@@ -138,6 +138,7 @@ def test_coarse_style_palette_moves_towards_the_style(plane, stripes_factory):
     dict(network="local"),
     dict(network="local", style_loss="swd"),
     dict(network="local", style_loss="nnfm"),
+    dict(style_loss="gram+swd"),
     dict(network="pointnet-mw", layers=["conv1", "conv2"]),
     dict(optimizer="adam"),
     dict(network="local", content_weight=1.0, smooth_weight=0.5),
@@ -150,6 +151,17 @@ def test_other_settings_run(sphere, style_image, overrides):
         assert getattr(res.config, k) == v
     if overrides.get("content_weight"):
         assert "content" in res.losses and "smooth" in res.losses
+
+
+def test_gram_plus_swd_is_the_sum_of_both_normalised_terms():
+    from pointstyle.stylize import StyleConfig, _style_term
+
+    g = torch.Generator().manual_seed(0)
+    target, x = torch.rand(300, 12, generator=g), torch.rand(200, 12, generator=g)
+    cfg = StyleConfig()
+    both = _style_term("gram+swd", target, cfg, 2, 200)(x)
+    parts = _style_term("gram", target, cfg, 2, 200)(x) + _style_term("swd", target, cfg, 2, 200)(x)
+    assert float(both) == pytest.approx(float(parts), rel=1e-6) and float(both) > 0
 
 
 # ---------------------------------------------------------------------------- offsets

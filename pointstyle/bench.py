@@ -1,0 +1,562 @@
+"""The benchmark suite: speed against accuracy, scaling with N, stability over seeds.
+
+    pointstyle bench --suite quick --out DIR     # under 10 minutes on a 2-core CPU
+    pointstyle bench --suite full --out DIR      # hours; resumes where it stopped
+
+Three experiments, every method of :data:`METHODS` (pointstyle's variants and
+the baselines, all through :func:`pointstyle.stylize`):
+
+- **accuracy**: each content/style pair of the suite (:func:`pairs`) at each
+  size, scored with the network-free metrics (:func:`pointstyle.metrics.evaluate`
+  in the frame ``stylize`` uses, plus seam / pole ratios, Chamfer / Hausdorff
+  to the content and the content's luminance kept); timed.
+- **scaling**: one pair at sizes from 10k to 1M points, each run in a fresh
+  process so its peak memory is its own; a run over the suite's time limit is
+  killed and shown as such, and a method that failed at one size is not tried
+  at larger ones.
+- **stability**: each method over ``seeds`` seeds (the seed draws the content's
+  surface sample and the method's own randomness); a run fails when its colours
+  or positions are not finite, its loss diverged, it made a noise sphere (offset
+  Chamfer to the content above :data:`NOISE_SPHERE_BOUND` of the diagonal) or
+  its colours collapsed to one value (Lab standard deviation below
+  :data:`COLLAPSE_BOUND`).
+
+Each run writes ``DIR/runs/<experiment>/<key>.json`` as soon as it ends, and
+is skipped when that file exists, so an interrupted suite resumes. At the end
+(and after every experiment) ``DIR/runs.csv`` and the charts
+``speed_accuracy.png``, ``scaling.png`` and ``stability.png`` are rewritten,
+with ``DIR/summary.json`` (the machine, the suite and the aggregated figures).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+__all__ = ["METHODS", "SUITES", "Suite", "pairs", "smooth_colours", "classify", "run_suite", "pareto_front"]
+
+NOISE_SPHERE_BOUND = 0.05
+"""A result whose Chamfer distance to the content exceeds this fraction of the content's diagonal is a noise sphere."""
+COLLAPSE_BOUND = 1.0
+"""A result whose summed Lab standard deviation is below this (about one just-noticeable difference) collapsed."""
+
+METHODS: dict[str, dict[str, Any]] = {
+    "pointstyle": {},
+    "pointstyle-gram": {"style_loss": "gram", "palette_weight": 1.0},
+    "pointstyle-local": {"network": "local"},
+    "pointstyle-offsets": {"offsets": True},
+    "reinhard": {"method": "reinhard"},
+    "psnet": {"method": "psnet"},
+    "mazeika-xyz": {"method": "mazeika", "method_options": {"layer": "conv3", "loss": "gram",
+                                                            "style_weight": 2.0 ** 8}},
+    "mazeika-rgb": {"method": "mazeika", "method_options": {"layer": "conv3", "loss": "gram", "optimise": "rgb"}},
+    "unwrap-equirect": {"method": "unwrap-equirect"},
+    "unwrap-tsne": {"method": "unwrap-tsne"},
+}
+"""Benchmark name -> keyword arguments of :func:`pointstyle.stylize`."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Suite:
+    """What one suite runs (see :data:`SUITES`)."""
+
+    pairs: tuple[str, ...]
+    """Content/style pairs of the accuracy experiment (names of :func:`pairs`)."""
+    sizes: tuple[int, ...]
+    """Content points of the accuracy experiment."""
+    steps: int
+    """Optimiser steps of every accuracy and stability run."""
+    methods: tuple[str, ...]
+    """Methods of the accuracy experiment."""
+    scaling_pair: str
+    scaling_sizes: tuple[int, ...]
+    scaling_methods: tuple[str, ...]
+    scaling_steps: int
+    """Steps of a scaling run (time per step and setup are reported separately)."""
+    stability_pair: str
+    stability_points: int
+    stability_methods: tuple[str, ...]
+    seeds: int
+    timeout_s: float
+    """Wall-clock limit of one scaling run (a fresh process)."""
+
+
+SUITES: dict[str, Suite] = {
+    "quick": Suite(
+        pairs=("blob-stripes", "ant-chelsea"), sizes=(3000,), steps=60,
+        methods=("pointstyle", "pointstyle-gram", "reinhard", "psnet", "mazeika-xyz", "mazeika-rgb",
+                 "unwrap-equirect", "unwrap-tsne"),
+        scaling_pair="blob-stripes", scaling_sizes=(10_000, 30_000),
+        scaling_methods=("pointstyle", "reinhard", "mazeika-xyz", "unwrap-equirect"), scaling_steps=10,
+        stability_pair="blob-stripes", stability_points=1500,
+        stability_methods=("pointstyle", "reinhard", "mazeika-xyz", "mazeika-rgb"), seeds=10, timeout_s=120.0),
+    "full": Suite(
+        pairs=("blob-stripes", "blob-coffee", "torus-ihc", "ant-chelsea"), sizes=(4000, 16000), steps=150,
+        methods=tuple(METHODS),
+        scaling_pair="blob-stripes", scaling_sizes=(10_000, 30_000, 100_000, 300_000, 1_000_000),
+        scaling_methods=("pointstyle", "pointstyle-gram", "reinhard", "psnet", "mazeika-xyz", "unwrap-equirect",
+                         "unwrap-tsne"), scaling_steps=20,
+        stability_pair="blob-stripes", stability_points=4000,
+        stability_methods=("pointstyle", "pointstyle-gram", "pointstyle-offsets", "reinhard", "psnet",
+                           "mazeika-xyz", "mazeika-rgb", "unwrap-equirect"), seeds=10, timeout_s=3600.0),
+}
+
+
+# ---------------------------------------------------------------------------- data
+def smooth_colours(cloud):
+    """The cloud with a smooth colour ramp over its bounding box (a content without texture)."""
+    import torch
+
+    xyz = cloud.xyz.double()
+    t = (xyz - xyz.min(0).values) / (xyz.max(0).values - xyz.min(0).values).clamp_min(1e-12)
+    rgb = torch.stack([0.35 + 0.45 * t[:, 0], 0.55 + 0.3 * t[:, 2], 0.8 - 0.4 * t[:, 1]], 1)
+    return cloud.with_rgb(rgb.to(cloud.xyz.dtype))
+
+
+def _pyvista_mesh(name: str):
+    """A mesh shipped in pyvista's wheel, read with trimesh (pyvista itself is not imported)."""
+    import importlib.util
+
+    import trimesh
+
+    spec = importlib.util.find_spec("pyvista")
+    if spec is None or spec.origin is None:
+        raise ValueError(f"pair needs pyvista's example mesh {name!r}: pip install pyvista "
+                         "(or pip install 'pointstyle[bench]')")
+    return trimesh.load(os.path.join(os.path.dirname(spec.origin), "examples", name), force="mesh")
+
+
+PAIR_NAMES = ("blob-stripes", "blob-coffee", "torus-ihc", "ant-chelsea")
+
+
+def pairs(names: Sequence[str] = PAIR_NAMES, points: int = 8000, seed: int = 0) -> list[tuple[str, Any, Any]]:
+    """``(name, content, style)`` of benchmark pairs: smooth-coloured shapes, textured styles.
+
+    - ``blob-stripes``: the demo blob and the demo stripes image (both shipped with pointstyle);
+    - ``blob-coffee``: the demo blob and ``skimage.data.coffee()``, a photograph;
+    - ``torus-ihc``: a trimesh torus with a colour ramp and ``skimage.data.immunohistochemistry()``;
+    - ``ant-chelsea``: pyvista's ``ant.ply`` (a real scanned-style mesh, 912 faces) with a colour ramp
+      and ``skimage.data.chelsea()`` (needs ``pip install pyvista``).
+
+    Args:
+        names: which pairs.
+        points: content points (sampled on the surface).
+        seed: seed of the content's surface sample.
+    """
+    import skimage.data
+    import trimesh
+
+    from .cloud import PointCloud
+    from .data.make_demo import demo_content, demo_style
+    from .io import image_to_cloud
+
+    makers: dict[str, Callable[[], tuple[Any, Any]]] = {
+        "blob-stripes": lambda: (demo_content(points, seed=seed), image_to_cloud(demo_style())),
+        "blob-coffee": lambda: (demo_content(points, seed=seed), image_to_cloud(skimage.data.coffee())),
+        "torus-ihc": lambda: (smooth_colours(PointCloud.from_trimesh(trimesh.creation.torus(1.0, 0.45), points,
+                                                                      seed=seed)),
+                              image_to_cloud(skimage.data.immunohistochemistry())),
+        "ant-chelsea": lambda: (smooth_colours(PointCloud.from_trimesh(_pyvista_mesh("ant.ply"), points, seed=seed)),
+                                image_to_cloud(skimage.data.chelsea())),
+    }
+    unknown = [n for n in names if n not in makers]
+    if unknown:
+        raise ValueError(f"unknown pair(s) {unknown}; choose from {list(makers)}")
+    return [(n, *makers[n]()) for n in names]
+
+
+# ---------------------------------------------------------------------------- one run
+def classify(content, result, history: Sequence[float] = ()) -> str:
+    """``"ok"`` or the way a run failed: ``"nan"``, ``"diverged"``, ``"noise-sphere"``, ``"collapsed"``.
+
+    Args:
+        content: the input cloud.
+        result: the output cloud (same number of points).
+        history: the loss per step, if the method has one.
+    """
+    import torch
+
+    from .metrics import content_preservation, lab
+
+    if not (torch.isfinite(result.xyz).all() and torch.isfinite(result.rgb).all()):
+        return "nan"
+    h = [float(v) for v in history]
+    if h and (not all(math.isfinite(v) for v in h) or h[-1] > 1.01 * h[0] + 1e-12):
+        return "diverged"
+    if not torch.equal(result.xyz, content.xyz):
+        if content_preservation(content, result)["chamfer_rel"] > NOISE_SPHERE_BOUND:
+            return "noise-sphere"
+    if float(np.asarray(lab(result.rgb.clamp(0, 1).double().numpy())).std(0).sum()) < COLLAPSE_BOUND:
+        return "collapsed"
+    return "ok"
+
+
+def _score(content, style, result, *, seams: bool = True) -> dict[str, Any]:
+    """All network-free figures of one result."""
+    from . import geometry, metrics
+    from .baselines.unwrap import equirect_seam_bands
+    from .cloud import PointCloud
+    from .stylize import evaluate_result
+
+    m = evaluate_result(content, style, result.cloud)
+    out = {k: m[k] for k in ("palette_ratio", "pattern", "texture", "texture_ratio")}
+    out.update(metrics.content_preservation(content, result.cloud))
+    if seams:
+        width = 2.0 * geometry.point_spacing(content.xyz.double())
+        seam, poles = equirect_seam_bands(content.xyz, width)
+        on_content = PointCloud(content.xyz, content.normals, result.cloud.rgb)
+        out["seam_ratio"] = metrics.seam_ratio(on_content, seam)
+        out["pole_ratio"] = metrics.seam_ratio(on_content, poles)
+    return out
+
+
+def _record(spec: dict[str, Any], **extra: Any) -> dict[str, Any]:
+    return {**spec, **extra}
+
+
+def run_spec(spec: dict[str, Any], *, score: bool = True) -> dict[str, Any]:
+    """Run one spec (experiment, pair, method, points, seed, steps) here; the record it gives.
+
+    Exceptions are caught and recorded as ``status = "error"`` with the message.
+    """
+    import resource
+
+    from .stylize import stylize
+
+    (name, content, style), = pairs([spec["pair"]], spec["points"], seed=spec["seed"])
+    kw = dict(METHODS[spec["method"]])
+    t0 = time.perf_counter()
+    try:
+        r = stylize(content, style, steps=spec["steps"], seed=spec["seed"], progress=False, **kw)
+    except Exception as exc:  # a method that breaks is a result, not a crash of the suite
+        status = "nan" if "NaN" in str(exc) else "error"  # a result cloud with NaN is refused by PointCloud
+        return _record(spec, status=status, error=f"{type(exc).__name__}: {exc}",
+                       seconds=time.perf_counter() - t0)
+    seconds = time.perf_counter() - t0
+    rec = _record(spec, seconds=seconds, setup_seconds=r.setup_seconds, steps_run=max(r.steps - 1, 0),
+                  step_seconds=r.info.get("step_seconds_median"),
+                  stages={k: r.info[k] for k in ("projection", "tsne", "nst", "readback") if k in r.info},
+                  status=classify(content, r.cloud, r.history),
+                  peak_rss_gib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2 ** 20)
+    if score and rec["status"] != "nan":
+        rec.update(_score(content, style, r))
+    return rec
+
+
+def _key(spec: dict[str, Any]) -> str:
+    return f"{spec['pair']}__{spec['method']}__n{spec['points']}__s{spec['seed']}"
+
+
+def _write_json(path: Path, data: Any) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp.write_text(json.dumps(data, indent=2, default=_jsonable))
+    os.replace(tmp, path)
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, (np.floating, np.integer)):
+        return v.item()
+    return str(v)
+
+
+def _run_in_subprocess(spec: dict[str, Any], timeout_s: float) -> dict[str, Any]:
+    """One run in a fresh Python process: its own peak memory, killed at ``timeout_s``."""
+    cmd = [sys.executable, "-m", "pointstyle.bench", "--worker", json.dumps(spec)]
+    t0 = time.perf_counter()
+    try:
+        out = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        return _record(spec, status="timeout", seconds=time.perf_counter() - t0,
+                       error=f"over the suite's limit of {timeout_s:.0f} s")
+    lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
+    if out.returncode != 0 or not lines:
+        why = "killed (out of memory?)" if out.returncode < 0 else (out.stderr.strip().splitlines() or ["?"])[-1]
+        return _record(spec, status="error", seconds=time.perf_counter() - t0, error=why)
+    return json.loads(lines[-1])
+
+
+# ---------------------------------------------------------------------------- the suite
+def _specs(suite: Suite) -> dict[str, list[dict[str, Any]]]:
+    acc = [dict(experiment="accuracy", pair=p, method=m, points=n, seed=0, steps=suite.steps)
+           for p in suite.pairs for n in suite.sizes for m in suite.methods]
+    scal = [dict(experiment="scaling", pair=suite.scaling_pair, method=m, points=n, seed=0, steps=suite.scaling_steps)
+            for m in suite.scaling_methods for n in suite.scaling_sizes]
+    stab = [dict(experiment="stability", pair=suite.stability_pair, method=m, points=suite.stability_points,
+                 seed=s, steps=suite.steps) for m in suite.stability_methods for s in range(suite.seeds)]
+    return {"accuracy": acc, "scaling": scal, "stability": stab}
+
+
+def run_suite(suite: str | Suite, out: str | os.PathLike, *, log: Callable[[str], None] = print) -> dict[str, Any]:
+    """Run (or resume) a suite into ``out``; returns the summary written to ``out/summary.json``."""
+    if isinstance(suite, str):
+        if suite not in SUITES:
+            raise ValueError(f"--suite must be one of {', '.join(SUITES)}, got {suite!r}")
+        name, suite = suite, SUITES[suite]
+    else:
+        name = "custom"
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise NotADirectoryError(f"{out}: exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    specs = _specs(suite)
+    total = sum(len(v) for v in specs.values())
+    done = 0
+    t_start = time.perf_counter()
+    for experiment, items in specs.items():
+        failed_at: dict[str, int] = {}
+        for spec in items:
+            done += 1
+            path = out / "runs" / experiment / f"{_key(spec)}.json"
+            if path.exists():
+                rec = json.loads(path.read_text())
+                if experiment == "scaling" and rec.get("status") in ("timeout", "error"):
+                    failed_at.setdefault(spec["method"], spec["points"])
+                continue
+            if experiment == "scaling":
+                if spec["method"] in failed_at:
+                    rec = _record(spec, status="skipped",
+                                  error=f"failed at {failed_at[spec['method']]} points already")
+                else:
+                    rec = _run_in_subprocess(spec, suite.timeout_s)
+                    if rec.get("status") in ("timeout", "error"):
+                        failed_at[spec["method"]] = spec["points"]
+            else:
+                rec = run_spec(spec)
+            _write_json(path, rec)
+            log(f"[{done}/{total} {time.perf_counter() - t_start:6.0f}s] {experiment:9s} {_key(spec):44s} "
+                f"{rec.get('status'):12s} {rec.get('seconds', float('nan')):7.1f}s")
+        summary = report(out, name, suite)
+    return summary
+
+
+# ---------------------------------------------------------------------------- report and charts
+def _load_runs(out: Path) -> list[dict[str, Any]]:
+    return [json.loads(p.read_text()) for p in sorted((out / "runs").glob("*/*.json"))]
+
+
+CSV_FIELDS = ("experiment", "pair", "method", "points", "seed", "steps", "status", "seconds", "setup_seconds",
+              "step_seconds", "peak_rss_gib", "palette_ratio", "pattern", "texture", "texture_ratio",
+              "luminance_corr", "chamfer_rel", "hausdorff_rel", "normal_consistency", "seam_ratio", "pole_ratio",
+              "error")
+
+
+def pareto_front(points: Sequence[tuple[float, float]]) -> list[int]:
+    """Indices of the points no other point beats on both coordinates (lower is better on both)."""
+    idx = []
+    for i, (x, y) in enumerate(points):
+        if not (math.isfinite(x) and math.isfinite(y)):
+            continue
+        dominated = any(
+            (x2 <= x and y2 <= y) and (x2 < x or y2 < y) for j, (x2, y2) in enumerate(points)
+            if j != i and math.isfinite(x2) and math.isfinite(y2))
+        if not dominated:
+            idx.append(i)
+    return sorted(idx, key=lambda i: points[i][0])
+
+
+def _mean(vals: list[float]) -> float:
+    v = [x for x in vals if x is not None and math.isfinite(x)]
+    return float(np.mean(v)) if v else float("nan")
+
+
+def report(out: Path, name: str, suite: Suite) -> dict[str, Any]:
+    """Rewrite ``runs.csv``, the charts and ``summary.json`` from the run files in ``out``."""
+    runs = _load_runs(out)
+    with open(out / "runs.csv.tmp", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=CSV_FIELDS, extrasaction="ignore")
+        w.writeheader()
+        for r in runs:
+            w.writerow({k: r.get(k) for k in CSV_FIELDS})
+    os.replace(out / "runs.csv.tmp", out / "runs.csv")
+
+    acc = [r for r in runs if r["experiment"] == "accuracy" and r.get("status") != "error"]
+    by_method: dict[tuple[str, int], list[dict]] = {}
+    for r in acc:
+        by_method.setdefault((r["method"], r["points"]), []).append(r)
+    accuracy = [{"method": m, "points": n, "seconds": _mean([r["seconds"] for r in rs]),
+                 **{k: _mean([r.get(k) for r in rs]) for k in ("palette_ratio", "texture_ratio", "pattern",
+                                                               "luminance_corr", "chamfer_rel", "seam_ratio")},
+                 "pairs": len(rs)} for (m, n), rs in sorted(by_method.items())]
+    front = pareto_front([(a["seconds"], a["texture_ratio"]) for a in accuracy])
+    for i, a in enumerate(accuracy):
+        a["pareto"] = i in front
+
+    scaling = [{k: r.get(k) for k in ("method", "points", "status", "seconds", "setup_seconds", "step_seconds",
+                                       "peak_rss_gib", "error")}
+               for r in runs if r["experiment"] == "scaling"]
+    stab: dict[str, list[dict]] = {}
+    for r in runs:
+        if r["experiment"] == "stability":
+            stab.setdefault(r["method"], []).append(r)
+    stability = []
+    for m, rs in stab.items():
+        fails: dict[str, int] = {}
+        for r in rs:
+            if r.get("status") != "ok":
+                fails[r.get("status", "?")] = fails.get(r.get("status", "?"), 0) + 1
+        row = {"method": m, "runs": len(rs), "failure_rate": sum(fails.values()) / len(rs), "failures": fails}
+        for k in ("palette_ratio", "texture_ratio", "seconds"):
+            v = [r[k] for r in rs if r.get(k) is not None and math.isfinite(r[k])]
+            row[f"{k}_mean"] = float(np.mean(v)) if v else float("nan")
+            row[f"{k}_std"] = float(np.std(v)) if v else float("nan")
+        stability.append(row)
+
+    plot_speed_accuracy(accuracy, out / "speed_accuracy.png")
+    plot_scaling(scaling, out / "scaling.png")
+    plot_stability(stability, {m: [r.get("texture_ratio") for r in rs] for m, rs in stab.items()},
+                   out / "stability.png")
+    summary = {"suite": name, "config": dataclasses.asdict(suite), "machine": _machine(),
+               "accuracy": accuracy, "scaling": scaling, "stability": stability}
+    _write_json(out / "summary.json", summary)
+    return summary
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _colours_for(methods: Sequence[str]) -> dict[str, Any]:
+    plt = _pyplot()
+    cmap = plt.get_cmap("tab10")
+    return {m: cmap(i % 10) for i, m in enumerate(sorted(set(methods)))}
+
+
+def plot_speed_accuracy(accuracy: list[dict[str, Any]], path: Path) -> None:
+    """Time (log) against texture ratio and palette ratio, one marker per method and size; Pareto front drawn."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
+    colours = _colours_for([a["method"] for a in accuracy])
+    sizes = sorted({a["points"] for a in accuracy})
+    marks = dict(zip(sizes, "os^Dv"))
+    for ax, key, label in ((axes[0], "texture_ratio", "texture distance / content's (lower is better)"),
+                           (axes[1], "palette_ratio", "palette distance / content's (lower is better)")):
+        pts = [(max(a["seconds"], 1e-3), a[key]) for a in accuracy]
+        for a, (x, y) in zip(accuracy, pts):
+            if math.isfinite(y):
+                ax.scatter(x, y, color=colours[a["method"]], marker=marks.get(a["points"], "o"), s=60,
+                           edgecolors="k", linewidths=0.5)
+                ax.annotate(f"{a['method']} {a['points'] // 1000}k", (x, y), fontsize=7,
+                            xytext=(4, 3), textcoords="offset points")
+        front = pareto_front(pts)
+        if front:
+            ax.step([pts[i][0] for i in front], [pts[i][1] for i in front], where="post", color="k",
+                    lw=1, ls="--", label="Pareto front")
+            ax.legend(loc="upper right", fontsize=8)
+        ax.set_xscale("log")
+        ax.set_xlabel("seconds per run (log)")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    fig.suptitle("Speed against accuracy (mean over pairs)")
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_scaling(scaling: list[dict[str, Any]], path: Path) -> None:
+    """Seconds and peak memory against points, log-log; runs that failed are marked with their reason."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
+    colours = _colours_for([s["method"] for s in scaling])
+    for method in sorted({s["method"] for s in scaling}):
+        rows = sorted((s for s in scaling if s["method"] == method), key=lambda s: s["points"])
+        ok = [s for s in rows if s.get("status") not in ("timeout", "error", "skipped")]
+        bad = [s for s in rows if s.get("status") in ("timeout", "error", "skipped")]
+        for ax, key in ((axes[0], "seconds"), (axes[1], "peak_rss_gib")):
+            xs = [s["points"] for s in ok if s.get(key) is not None]
+            ys = [s[key] for s in ok if s.get(key) is not None]
+            ax.plot(xs, ys, "o-", color=colours[method], label=method)
+            for s in bad:
+                top = max(ys) if ys else 1.0
+                ax.scatter(s["points"], top, marker="x", s=80, color=colours[method])
+                ax.annotate(s["status"], (s["points"], top), fontsize=7, xytext=(4, -10), textcoords="offset points")
+    axes[0].set_ylabel("seconds per run (setup + steps)")
+    axes[1].set_ylabel("peak resident memory (GiB)")
+    for ax in axes:
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("content points")
+        ax.grid(alpha=0.3, which="both")
+    axes[0].legend(fontsize=8)
+    fig.suptitle("Scaling (x: the run timed out, failed, or was skipped after failing at a smaller size)")
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_stability(stability: list[dict[str, Any]], values: dict[str, list], path: Path) -> None:
+    """Failure rate per method, and the spread of the texture ratio over seeds."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
+    methods = [s["method"] for s in stability]
+    axes[0].bar(range(len(methods)), [s["failure_rate"] for s in stability], color="tab:red")
+    for i, s in enumerate(stability):
+        why = ", ".join(f"{k} {v}" for k, v in s["failures"].items()) or "none"
+        axes[0].annotate(why, (i, s["failure_rate"]), ha="center", fontsize=7, xytext=(0, 3),
+                         textcoords="offset points")
+    axes[0].set_ylim(0, 1.1)
+    axes[0].set_ylabel(f"failure rate over {max((s['runs'] for s in stability), default=0)} seeds")
+    data = [[v for v in values[m] if v is not None and math.isfinite(v)] or [float("nan")] for m in methods]
+    axes[1].boxplot(data)
+    axes[1].set_ylabel("texture ratio over seeds (lower is better)")
+    for ax in axes:
+        ax.set_xticks(range(len(methods)) if ax is axes[0] else range(1, len(methods) + 1))
+        ax.set_xticklabels(methods, rotation=30, ha="right", fontsize=8)
+        ax.grid(alpha=0.3, axis="y")
+    fig.suptitle("Stability over seeds (each seed: a new surface sample and the method's own randomness)")
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def _save(fig, path: Path) -> None:
+    plt = _pyplot()
+    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
+def _machine() -> dict[str, Any]:
+    import platform
+
+    import torch
+
+    from . import __version__
+
+    cpu = platform.processor() or ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"pointstyle": __version__, "python": platform.python_version(), "torch": torch.__version__,
+            "cpu": cpu, "cores": os.cpu_count(), "torch_threads": torch.get_num_threads()}
+
+
+def _worker(spec_json: str) -> int:
+    spec = json.loads(spec_json)
+    rec = run_spec(spec, score=False)
+    print(json.dumps(rec, default=_jsonable), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    if len(sys.argv) == 3 and sys.argv[1] == "--worker":
+        sys.exit(_worker(sys.argv[2]))
+    print("usage: pointstyle bench --suite quick|full --out DIR", file=sys.stderr)
+    sys.exit(2)
