@@ -110,7 +110,7 @@ SUITES: dict[str, Suite] = {
                          "unwrap-tsne"), scaling_steps=20,
         stability_pair="blob-stripes", stability_points=4000,
         stability_methods=("pointstyle", "pointstyle-gram", "pointstyle-offsets", "reinhard", "psnet",
-                           "mazeika-xyz", "mazeika-rgb", "unwrap-equirect"), seeds=10, timeout_s=3600.0),
+                           "mazeika-xyz", "mazeika-rgb", "unwrap-equirect"), seeds=10, timeout_s=600.0),
 }
 
 
@@ -304,8 +304,22 @@ def _specs(suite: Suite) -> dict[str, list[dict[str, Any]]]:
     return {"accuracy": acc, "scaling": scal, "stability": stab}
 
 
-def run_suite(suite: str | Suite, out: str | os.PathLike, *, log: Callable[[str], None] = print) -> dict[str, Any]:
-    """Run (or resume) a suite into ``out``; returns the summary written to ``out/summary.json``."""
+EXPERIMENTS = ("accuracy", "scaling", "stability")
+
+
+def run_suite(suite: str | Suite, out: str | os.PathLike, *, only: Sequence[str] = EXPERIMENTS,
+              log: Callable[[str], None] = print) -> dict[str, Any]:
+    """Run (or resume) a suite into ``out``; returns the summary written to ``out/summary.json``.
+
+    Args:
+        suite: a name of :data:`SUITES` or a :class:`Suite`.
+        out: output folder (created; run files already there are kept and not run again).
+        only: which experiments to run (the report covers every run file found in ``out``).
+        log: called with one line per run.
+    """
+    bad = [e for e in only if e not in EXPERIMENTS]
+    if bad or not only:
+        raise ValueError(f"--only must name some of {', '.join(EXPERIMENTS)}, got {list(only)}")
     if isinstance(suite, str):
         if suite not in SUITES:
             raise ValueError(f"--suite must be one of {', '.join(SUITES)}, got {suite!r}")
@@ -316,7 +330,7 @@ def run_suite(suite: str | Suite, out: str | os.PathLike, *, log: Callable[[str]
     if out.exists() and not out.is_dir():
         raise NotADirectoryError(f"{out}: exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
-    specs = _specs(suite)
+    specs = {k: v for k, v in _specs(suite).items() if k in only}
     total = sum(len(v) for v in specs.values())
     done = 0
     t_start = time.perf_counter()
@@ -343,8 +357,8 @@ def run_suite(suite: str | Suite, out: str | os.PathLike, *, log: Callable[[str]
             _write_json(path, rec)
             log(f"[{done}/{total} {time.perf_counter() - t_start:6.0f}s] {experiment:9s} {_key(spec):44s} "
                 f"{rec.get('status'):12s} {rec.get('seconds', float('nan')):7.1f}s")
-        summary = report(out, name, suite)
-    return summary
+        report(out, name, suite)
+    return report(out, name, suite)
 
 
 # ---------------------------------------------------------------------------- report and charts

@@ -160,7 +160,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     parent = out.parent if str(out.parent) else Path(".")
     if not parent.is_dir():
         raise FileNotFoundError(f"{parent}: output folder's parent does not exist")
-    summary = run_suite(args.suite, out)
+    only = [x.strip() for x in args.only.split(",") if x.strip()] if args.only else None
+    summary = run_suite(args.suite, out, **({"only": only} if only is not None else {}))
     front = [f"{a['method']} {a['points']}" for a in summary["accuracy"] if a["pareto"]]
     print(f"wrote {out / 'runs.csv'}, {out / 'summary.json'} and the charts speed_accuracy.png, scaling.png, "
           f"stability.png; Pareto front (seconds vs texture ratio): {', '.join(front) or 'empty'}")
@@ -215,6 +216,7 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="run the benchmark suite: speed vs accuracy, scaling, stability")
     b.add_argument("--suite", default="quick", help="quick (under 10 minutes) or full (hours, resumable)")
     b.add_argument("--out", required=True, help="output folder (a rerun resumes from the runs found there)")
+    b.add_argument("--only", default=None, help="comma-separated experiments: accuracy, scaling, stability")
     b.set_defaults(func=_cmd_bench)
     return parser
 

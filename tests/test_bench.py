@@ -103,3 +103,14 @@ def test_cli_bench_refuses_an_unknown_suite(tmp_path, capsys):
     assert main(["bench", "--suite", "huge", "--out", str(tmp_path / "x")]) == 2
     assert "--suite" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_only_runs_the_named_experiments_and_refuses_unknown_ones(tmp_path):
+    import dataclasses
+
+    suite = dataclasses.replace(TINY, methods=("reinhard",))
+    lines: list[str] = []
+    summary = run_suite(suite, tmp_path / "o", only=["accuracy"], log=lines.append)
+    assert len(lines) == 1 and summary["scaling"] == [] and summary["stability"] == []
+    with pytest.raises(ValueError, match="--only"):
+        run_suite(suite, tmp_path / "o", only=["speed"])
