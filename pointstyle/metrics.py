@@ -637,20 +637,22 @@ def view_losses(
     views = list(views or DEFAULT_VIEWS)
     layers = tuple(STYLE_LAYERS) + (CONTENT_LAYER,)
 
-    def surface_only(img: np.ndarray) -> np.ndarray:
-        """The render cropped to the object, background pixels given the nearest surface colour
-        (so the Gram statistics are the surface's, not the white background's)."""
+    def surface_only(*imgs: np.ndarray) -> list[np.ndarray]:
+        """Renders cropped to the objects (one box for all, so they stay the same size), background
+        pixels given the nearest surface colour (so the Gram statistics are the surface's, not the
+        white background's)."""
         from .baselines.vgg import fill_empty
 
-        mask = ~np.all(img >= 1.0 - 1e-6, axis=2)
-        if not mask.any():
-            return img
-        rows, cols = np.where(mask.any(1))[0], np.where(mask.any(0))[0]
-        img = img[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
-        return fill_empty(img, mask[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1])
+        masks = [~np.all(img >= 1.0 - 1e-6, axis=2) for img in imgs]
+        union = np.logical_or.reduce(masks)
+        if not union.any():
+            return list(imgs)
+        rows, cols = np.where(union.any(1))[0], np.where(union.any(0))[0]
+        box = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
+        return [fill_empty(img[box], m[box]) if m[box].any() else img[box] for img, m in zip(imgs, masks)]
 
-    def shot(cloud: PointCloud, v: tuple[float, float]) -> np.ndarray:
-        return surface_only(render(cloud, v, size=size, shading=0.0).astype(np.float32) / 255.0)
+    def shots(v: tuple[float, float], *clouds: PointCloud) -> list[np.ndarray]:
+        return surface_only(*(render(c, v, size=size, shading=0.0).astype(np.float32) / 255.0 for c in clouds))
 
     def feats(img: np.ndarray) -> dict:
         with torch.no_grad():
@@ -660,7 +662,7 @@ def view_losses(
         return {k: _gram(f[k]) for k in STYLE_LAYERS}
 
     if isinstance(style, PointCloud):
-        style_imgs = [flat_cloud_to_image(style)] if is_flat(style) else [shot(style, v) for v in views]
+        style_imgs = [flat_cloud_to_image(style)] if is_flat(style) else [shots(v, style)[0] for v in views]
     else:
         a = np.asarray(style)
         style_imgs = [a.astype(np.float32) / 255.0 if a.dtype == np.uint8 else a.astype(np.float32)]
@@ -673,8 +675,8 @@ def view_losses(
 
     s_res, s_con, c_loss = [], [], []
     for v in views:
-        f_r = feats(shot(result, v))
-        f_c = feats(shot(content, v))
+        img_r, img_c = shots(v, result, content)
+        f_r, f_c = feats(img_r), feats(img_c)
         s_res.append(style_loss(grams(f_r)))
         s_con.append(style_loss(grams(f_c)))
         fr, fc = f_r[CONTENT_LAYER], f_c[CONTENT_LAYER]

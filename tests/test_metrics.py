@@ -430,3 +430,6 @@ def test_view_losses_prefer_the_styles_colours_and_keep_content_at_zero(sphere_f
     assert moved["vgg_style_ratio"] < 0.7 and moved["vgg_style_ratio"] < random_colours["vgg_style_ratio"] - 0.1
     assert random_colours["vgg_style_ratio"] < 0.95
     assert 1.0 < moved["vgg_content"] <= 2.0
+    # a result whose points moved (another silhouette) is still compared view for view
+    blown = PointCloud(styled.xyz * 1.3 + 0.1, styled.normals, styled.rgb)
+    assert all(math.isfinite(v) for v in view_losses(grey, style, blown, size=96).values())
