@@ -5,6 +5,8 @@
     pointstyle demo --out DIR [--steps N] [--force]
     pointstyle render CLOUD --output X.png [--force]
     pointstyle bench --suite quick|full --out DIR
+    pointstyle networks train NAME [--minutes M] [--seed S] [--out DIR] [--force]
+    pointstyle networks eval NAME [--random-weights] [--samples N] [--weights-dir DIR]
 
 Every output is checked before any work starts (an existing file is kept
 unless ``--force``), and written atomically, so a failed run leaves nothing
@@ -168,6 +170,82 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _int_list(text: Optional[str], what: str, length: Optional[int] = None) -> Optional[tuple[int, ...]]:
+    if text is None:
+        return None
+    try:
+        values = tuple(int(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise ValueError(f"{what} must be comma-separated integers, got {text!r}") from None
+    if not values or (length is not None and len(values) != length):
+        raise ValueError(f"{what} must be {length or 'one or more'} comma-separated integers, got {text!r}")
+    return values
+
+
+def _cmd_networks_train(args: argparse.Namespace) -> int:
+    from .networks.train import train
+
+    arch = {}
+    channels = _int_list(args.channels, "--channels")
+    if channels is not None:
+        arch["channels"] = channels
+    kw = {}
+    points = _int_list(args.points, "--points", 2)
+    if points is not None:
+        kw["points_range"] = points
+    for name in ("max_steps", "batch", "heldout", "pool", "eval_every"):
+        v = getattr(args, name)
+        if v is not None:
+            kw[name] = v
+    if args.out is not None:
+        out = Path(args.out)
+        parent = out.parent if str(out.parent) else Path(".")
+        if not parent.is_dir():
+            raise FileNotFoundError(f"{parent}: output folder's parent does not exist")
+    result = train(args.name, minutes=args.minutes, seed=args.seed, out_dir=args.out, progress=not args.quiet,
+                   force=args.force, **kw, **arch)
+    acc = ", ".join(f"{t} {v:.3f}" for t, v in result.card["heldout_accuracy"].items())
+    print(f"wrote {result.weights_path}, {result.heads_path}, {result.card_path} and {result.log_path} "
+          f"({result.card['training']['steps']} steps, {result.card['training']['minutes']:.2f} min; "
+          f"held-out accuracy: {acc})")
+    return 0
+
+
+def _cmd_networks_eval(args: argparse.Namespace) -> int:
+    import importlib.util
+
+    if importlib.util.find_spec("sklearn") is None:
+        raise ValueError("pointstyle networks eval needs scikit-learn: pip install scikit-learn")
+    from .networks.evaluate import EVAL_SEED, evaluate
+
+    kw = {}
+    points = _int_list(args.points, "--points", 2)
+    if points is not None:
+        kw["points_range"] = points
+    channels = _int_list(args.channels, "--channels")
+    if channels is not None:
+        kw["channels"] = channels
+    weights = "random" if args.random_weights else "trained"
+    res = evaluate(args.name, weights, seed=EVAL_SEED if args.seed is None else args.seed, samples=args.samples,
+                   weights_dir=args.weights_dir, progress=not args.quiet, **kw)
+    init = "weight-free" if res["init"] == "none" else f"{res['init']} weights"
+    print(f"{res['network']} ({init}), {res['samples']} fresh samples (seed {res['seed']}; "
+          f"{res['train']} train / {res['test']} test), {res['seconds']:.1f} s")
+    print("texture linear probe per tap: " + ", ".join(f"{t} {v:.3f}" for t, v in res["probe"].items()))
+    print("head probe (logistic regression on the head taps): "
+          + ", ".join(f"{t} {v:.3f}" for t, v in res["head_probe"].items()))
+    if res["heads"] is not None:
+        print("trained heads: " + ", ".join(f"{t} {v:.3f}" for t, v in res["heads"].items()))
+    print("chance (majority of the test split): "
+          + ", ".join(f"{t} {v:.3f}" for t, v in res["chance"]["majority"].items()))
+    if args.json:
+        out = Path(args.json)
+        _check_outputs([out], args.force)
+        _write_json(res, out)
+        print(f"wrote {out}")
+    return 0
+
+
 def _add_style_options(p: argparse.ArgumentParser, steps_default: int) -> None:
     p.add_argument("--steps", type=int, default=steps_default, help="optimiser steps at most")
     p.add_argument("--seed", type=int, default=0, help="seed of everything random")
@@ -218,6 +296,37 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--out", required=True, help="output folder (a rerun resumes from the runs found there)")
     b.add_argument("--only", default=None, help="comma-separated experiments: accuracy, scaling, stability")
     b.set_defaults(func=_cmd_bench)
+
+    n = sub.add_parser("networks", help="train or evaluate the feature networks")
+    nsub = n.add_subparsers(dest="networks_command", required=True)
+    nt = nsub.add_parser("train", help="train a network on procedural data; writes NAME.pt + NAME.json")
+    nt.add_argument("name", help="local or pointnet-mw")
+    nt.add_argument("--minutes", type=float, default=10.0, help="wall-clock budget (default 10)")
+    nt.add_argument("--seed", type=int, default=0, help="seed of the initialisation and the data")
+    nt.add_argument("--out", default=None, help="output folder (default: the package's weights folder)")
+    nt.add_argument("--max-steps", dest="max_steps", type=int, default=None, help="optimiser steps at most")
+    nt.add_argument("--batch", type=int, default=None, help="samples per step")
+    nt.add_argument("--points", default=None, help="LO,HI points per sample")
+    nt.add_argument("--heldout", type=int, default=None, help="held-out samples")
+    nt.add_argument("--pool", type=int, default=None, help="prepared geometries to draw samples from")
+    nt.add_argument("--eval-every", dest="eval_every", type=int, default=None, help="score held-out every N steps")
+    nt.add_argument("--channels", default=None, help="comma-separated channels per layer (architecture)")
+    nt.add_argument("--force", action="store_true", help="overwrite existing weights")
+    nt.add_argument("--quiet", action="store_true", help="no progress bar")
+    nt.set_defaults(func=_cmd_networks_train)
+    ne = nsub.add_parser("eval", help="linear probes of a network's taps on fresh procedural data")
+    ne.add_argument("name", help="a registered network")
+    ne.add_argument("--random-weights", dest="random_weights", action="store_true",
+                    help="score the seeded random initialisation instead of trained weights")
+    ne.add_argument("--samples", type=int, default=140, help="fresh samples (default 140)")
+    ne.add_argument("--weights-dir", dest="weights_dir", default=None, help="folder of trained weights")
+    ne.add_argument("--seed", type=int, default=None, help="seed of the evaluation data")
+    ne.add_argument("--points", default=None, help="LO,HI points per sample")
+    ne.add_argument("--channels", default=None, help="architecture channels (random weights)")
+    ne.add_argument("--json", default=None, help="also write the results to this JSON file")
+    ne.add_argument("--force", action="store_true", help="overwrite --json")
+    ne.add_argument("--quiet", action="store_true", help="no progress bar")
+    ne.set_defaults(func=_cmd_networks_eval)
     return parser
 
 

@@ -53,9 +53,16 @@ def test_unknown_name_error():
         networks.load("vgg")
 
 
-def test_trained_weights_error_message():
-    with pytest.raises(ValueError, match=r"no trained weights .*'local'.*weights='random'"):
-        networks.load("local", weights="trained")
+def test_trained_weights_error_message(monkeypatch, tmp_path):
+    """Missing trained weights name the file and say how to make them (the package's weights
+    folder is pointed at an empty folder, so weights trained there locally do not matter)."""
+    monkeypatch.setattr(networks, "_shipped_weights", lambda: tmp_path)
+    for name in ("local", "pointnet-mw"):
+        with pytest.raises(ValueError, match=rf"no trained weights shipped for '{name}' \(.*{name}\.pt not found\)"
+                                             rf": train them with `pointstyle networks train {name}`"):
+            networks.load(name, weights="trained")
+    with pytest.raises(ValueError, match=r"network 'patch' has no weights"):
+        networks.load("patch", weights="trained")
     with pytest.raises(ValueError, match=r"weights must be 'random' or 'trained', got 'imagenet'"):
         networks.load("local", weights="imagenet")
 

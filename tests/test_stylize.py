@@ -11,7 +11,7 @@ import pytest
 import torch
 from PIL import Image
 
-from pointstyle import PointCloud, StyleConfig, StyleResult, save, stylize
+from pointstyle import PointCloud, StyleConfig, StyleResult, networks, save, stylize
 
 FAST = dict(steps=4, progress=False)
 
@@ -226,8 +226,12 @@ def test_bad_run_settings_raise_naming_the_field(field, value, sphere, style_ima
                 **{field: value})
 
 
-def test_trained_weights_are_refused(sphere, style_image):
-    with pytest.raises(ValueError, match="weights"):
+def test_missing_trained_weights_are_refused(sphere, style_image, monkeypatch, tmp_path):
+    monkeypatch.setattr(networks, "_shipped_weights", lambda: tmp_path)  # no weights there
+    with pytest.raises(ValueError, match=r"no trained weights shipped for 'local' .*local\.pt not found.*"
+                                         r"pointstyle networks train local"):
+        stylize(sphere, style_image, steps=1, progress=False, network="local", weights="trained")
+    with pytest.raises(ValueError, match="'patch' has no weights"):
         stylize(sphere, style_image, steps=1, progress=False, weights="trained")
 
 
