@@ -6,10 +6,12 @@
 For each pair (``pointstyle.bench.pairs``: smooth-coloured shapes, textured images) and
 each method: wall time (split by stage for the unwrap routes), the network-free
 palette ratio, variogram pattern distance and texture distance
-(``pointstyle.stylize.evaluate_result``), the seam and pole ratios (mean
-neighbour colour difference within two spacings of the equirectangular cut
-meridian / of the polar axis, over the mean elsewhere; about 1 where nothing
-is cut), and the Chamfer / Hausdorff distance of the result to the content
+(``pointstyle.stylize.evaluate_result``), the seam ratio (mean colour
+difference of neighbours across the equirectangular cut meridian phi = pi
+over that across the meridian phi = 0, where the image is continuous:
+``pointstyle.metrics.cut_ratio``; about 1 where nothing is cut), the pole
+ratio (mean neighbour colour difference within two spacings of the polar axis
+over that elsewhere), and the Chamfer / Hausdorff distance of the result to the content
 relative to its bounding-box diagonal (the "noise sphere" measure, for methods
 that move points).
 
@@ -24,6 +26,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import RESULTS, machine, write_json  # noqa: E402
 
@@ -36,6 +40,7 @@ RUNS = {
                                                             "style_weight": 2.0 ** 8}},
     "mazeika-rgb": {"method": "mazeika", "method_options": {"layer": "conv3", "loss": "gram", "optimise": "rgb"}},
     "unwrap-equirect": {"method": "unwrap-equirect"},
+    "unwrap-equirect-noise": {"method": "unwrap-equirect", "method_options": {"init": "noise"}},
     "unwrap-tsne": {"method": "unwrap-tsne"},
 }
 
@@ -69,7 +74,7 @@ def main() -> None:
     import pointstyle as ps
     from pointstyle import geometry, metrics
     from pointstyle.bench import pairs
-    from pointstyle.baselines.unwrap import equirect_seam_bands
+    from pointstyle.baselines.unwrap import equirect_cut_sides, equirect_seam_bands
     from pointstyle.losses import chamfer_hausdorff
     from pointstyle.render import save_png, sheet
     from pointstyle.stylize import evaluate_result
@@ -78,7 +83,9 @@ def main() -> None:
     for pair, content, style in pairs(args.pairs, args.points):
         diag = float((content.xyz.max(0).values - content.xyz.min(0).values).norm())
         width = 2.0 * geometry.point_spacing(content.xyz.double())
-        seam, poles = equirect_seam_bands(content.xyz, width)
+        _, poles = equirect_seam_bands(content.xyz, width)
+        cut = equirect_cut_sides(content.xyz, 1.5 * width, np.pi)
+        control = equirect_cut_sides(content.xyz, 1.5 * width, 0.0)
         columns = [("content", content), ("style", style)]
         for name in args.methods:
             t0 = time.perf_counter()
@@ -89,7 +96,8 @@ def main() -> None:
             on_content = ps.PointCloud(content.xyz, content.normals, r.cloud.rgb)  # seams: judged on the surface
             row = {"pair": pair, "method": name, "seconds": seconds,
                    **{k: m[k] for k in ("palette_ratio", "pattern", "texture", "texture_ratio")},
-                   "seam_ratio": metrics.seam_ratio(on_content, seam), "pole_ratio": metrics.seam_ratio(on_content, poles),
+                   "seam_ratio": metrics.cut_ratio(on_content, cut, control),
+                   "pole_ratio": metrics.seam_ratio(on_content, poles),
                    "chamfer_rel": float(ch) / diag, "hausdorff_rel": float(hd) / diag,
                    "stages": {k: r.info[k] for k in ("projection", "tsne", "nst", "readback") if k in r.info}}
             rows.append(row)

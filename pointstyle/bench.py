@@ -206,7 +206,7 @@ def classify(content, result, history: Sequence[float] = ()) -> str:
 def _score(content, style, result, *, seams: bool = True, views: bool = False) -> dict[str, Any]:
     """All network-free figures of one result (and, with ``views``, the VGG19 view-based ones)."""
     from . import geometry, metrics
-    from .baselines.unwrap import equirect_seam_bands
+    from .baselines.unwrap import equirect_cut_sides, equirect_seam_bands
     from .cloud import PointCloud
     from .stylize import evaluate_result
 
@@ -215,9 +215,11 @@ def _score(content, style, result, *, seams: bool = True, views: bool = False) -
     out.update(metrics.content_preservation(content, result.cloud))
     if seams:
         width = 2.0 * geometry.point_spacing(content.xyz.double())
-        seam, poles = equirect_seam_bands(content.xyz, width)
+        _, poles = equirect_seam_bands(content.xyz, width)
+        cut = equirect_cut_sides(content.xyz, 1.5 * width, np.pi)
+        control = equirect_cut_sides(content.xyz, 1.5 * width, 0.0)
         on_content = PointCloud(content.xyz, content.normals, result.cloud.rgb)
-        out["seam_ratio"] = metrics.seam_ratio(on_content, seam)
+        out["seam_ratio"] = metrics.cut_ratio(on_content, cut, control)
         out["pole_ratio"] = metrics.seam_ratio(on_content, poles)
     if views:
         import importlib.util

@@ -32,7 +32,7 @@ from scipy.spatial import cKDTree
 from .cloud import PointCloud
 
 __all__ = ["lab", "palette_distance", "variogram", "pattern_distance", "local_statistics",
-           "texture_distance", "neighbour_difference", "seam_ratio", "content_preservation", "view_losses", "evaluate"]
+           "texture_distance", "neighbour_difference", "seam_ratio", "cut_ratio", "content_preservation", "view_losses", "evaluate"]
 
 ArrayLike = Union[np.ndarray, torch.Tensor, Sequence]
 
@@ -547,6 +547,55 @@ def seam_ratio(cloud: PointCloud, band: ArrayLike, *, k: int = 8) -> float:
     d = neighbour_difference(cloud.xyz, cloud.rgb, k=k)
     outside = float(d[~mask].mean())
     return float(d[mask].mean() / outside) if outside > 0 else float("nan")
+
+
+def _crossing_difference(x: np.ndarray, colour: np.ndarray, nbr: np.ndarray, side: np.ndarray) -> float:
+    i = np.repeat(np.arange(len(x)), nbr.shape[1])
+    j = nbr.reshape(-1)
+    cross = (side[i] >= 0) & (side[j] >= 0) & (side[i] != side[j])
+    if not cross.any():
+        return float("nan")
+    return float(np.linalg.norm(colour[i[cross]] - colour[j[cross]], axis=1).mean())
+
+
+def cut_ratio(cloud: PointCloud, side: ArrayLike, control: ArrayLike, *, k: int = 8) -> float:
+    """Colour difference between neighbours across a suspected cut, over that across a control line.
+
+    The sharp test of a seam: an unwrap that cuts the surface along a line
+    gives the two sides colours made independently, so neighbours across that
+    line differ more than neighbours across any other line drawn the same way
+    (the same pair geometry, the same texture). Measured over the ``k``-nearest
+    neighbour pairs ``(i, j)`` labelled on opposite sides: mean Delta E 1976 of
+    such pairs for ``side`` over that for ``control``.
+
+    Args:
+        cloud: the coloured cloud.
+        side: ``(N,)`` integers, ``0`` or ``1`` for the two sides of the suspected
+            cut near it and ``-1`` elsewhere (e.g.
+            :func:`pointstyle.baselines.unwrap.equirect_cut_sides` at ``phi = pi``).
+        control: the same for a line where nothing is cut (e.g. ``phi = 0``).
+        k: neighbours per point.
+
+    Returns:
+        About 1 where colour flows across the cut as across the control line;
+        above 1 at a seam. ``nan`` if a line has no crossing pair or the control
+        crossings have no colour difference.
+    """
+    cloud = _cloud("cloud", cloud)
+    n = cloud.xyz.shape[0]
+    labels = []
+    for name, value in (("side", side), ("control", control)):
+        arr = _to_numpy(name, value).reshape(-1)
+        if arr.shape[0] != n:
+            raise ValueError(f"{name} must have {n} entries (one per point), got {arr.shape[0]}")
+        labels.append(arr.astype(np.int64))
+    x = _points("xyz", cloud.xyz, min_points=2)
+    colour = _lab_np(_colours("rgb", cloud.rgb))
+    k = min(_count("k", k), len(x) - 1)
+    _, nbr = cKDTree(x).query(x, k=k + 1)
+    cut = _crossing_difference(x, colour, nbr[:, 1:], labels[0])
+    ref = _crossing_difference(x, colour, nbr[:, 1:], labels[1])
+    return float(cut / ref) if ref > 0 else float("nan")
 
 
 # ---------------------------------------------------------------------------- content

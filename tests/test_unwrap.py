@@ -22,6 +22,7 @@ from pointstyle.baselines import vgg  # noqa: E402
 from pointstyle.baselines.unwrap import (  # noqa: E402
     equirect_project,
     equirect_seam_bands,
+    equirect_cut_sides,
     flat_cloud_to_image,
     rasterise,
     tsne_project,
@@ -214,3 +215,31 @@ def test_seam_bands_are_where_the_equirect_image_is_cut_and_squashed():
     assert seam[border & (np.hypot(c[:, 0], c[:, 1]) > 0.9)].mean() > 0.95
     with pytest.raises(ValueError, match="width"):
         equirect_seam_bands(p, 0.0)
+
+
+def test_cut_ratio_sees_the_equirect_seam_of_a_read_back_image_and_not_a_control_meridian():
+    from scipy.ndimage import gaussian_filter
+
+    from pointstyle import PointCloud
+    from pointstyle.metrics import cut_ratio
+
+    rng = np.random.default_rng(3)
+    p = rng.normal(size=(20000, 3))
+    p /= np.linalg.norm(p, axis=1, keepdims=True)
+    m, n = 1024, 512  # pixels much finer than the point spacing, so neighbours rarely share one
+    # a smooth random image whose left and right borders do not match (as a 2-D NST output)
+    img = gaussian_filter(rng.random((n, m, 3)), sigma=(24, 24, 0), mode="nearest")
+    img = (img - img.min()) / (img.max() - img.min())
+    uv = equirect_project(p, (m, n))
+    cloud = PointCloud.create(p, p, img[uv[:, 1], uv[:, 0]])
+    width = 0.05
+    seam = cut_ratio(cloud, equirect_cut_sides(p, width, np.pi), equirect_cut_sides(p, width, 0.0))
+    # two meridians where the image is continuous: alike
+    control = cut_ratio(cloud, equirect_cut_sides(p, width, np.pi / 2), equirect_cut_sides(p, width, 0.0))
+    assert seam > 2.0 and 0.7 < control < 1.4
+    sides = equirect_cut_sides(p, width, np.pi)
+    c = p - p.mean(0)
+    assert np.all(c[sides >= 0, 0] < 0) and np.all(np.abs(c[sides >= 0, 1]) < width)
+    assert np.array_equal(sides[sides >= 0], (c[sides >= 0, 1] < 0).astype(int))  # y < 0 is phi just above -pi
+    with pytest.raises(ValueError, match="side"):
+        cut_ratio(cloud, sides[:-1], sides)

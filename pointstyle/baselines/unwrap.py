@@ -46,6 +46,7 @@ from .vgg import fill_empty, gatys, load_vgg19
 __all__ = [
     "equirect_project",
     "equirect_seam_bands",
+    "equirect_cut_sides",
     "tsne_project",
     "rasterise",
     "unwrap_transfer",
@@ -114,6 +115,35 @@ def equirect_project(xyz: Any, size: Sequence[int] = DEFAULT_SIZES["equirect"]) 
     u = np.floor(m * (phi + math.pi) / (2.0 * math.pi)).astype(np.int64) % m
     v = np.minimum(np.floor(n * theta / math.pi).astype(np.int64), n - 1)
     return np.stack([u, v], axis=1)
+
+
+def equirect_cut_sides(xyz: Any, width: float, phi: float = math.pi) -> np.ndarray:
+    """Which side of the meridian ``phi`` (about the centroid) each point near it lies on.
+
+    For :func:`pointstyle.metrics.cut_ratio`: ``phi = pi`` is the equirectangular
+    unwrap's cut (the image's left and right borders); any other meridian, such
+    as ``phi = 0``, is a control where the image is continuous.
+
+    Args:
+        xyz: ``(P, 3)`` positions.
+        width: how far from the meridian's half-plane a point may lie (e.g. three spacings).
+        phi: the meridian's longitude in radians.
+
+    Returns:
+        ``(P,)`` int64: 0 or 1 for the two sides (longitude below / above ``phi``,
+        modulo ``2 pi``) within ``width`` of the half-plane, -1 elsewhere.
+    """
+    p = _as_numpy("xyz", xyz)
+    if not (width > 0 and math.isfinite(width)):
+        raise ValueError(f"width must be a positive number, got {width}")
+    c = p - p.mean(axis=0)
+    u = np.array([math.cos(phi), math.sin(phi)])  # along the half-plane
+    w = np.array([-math.sin(phi), math.cos(phi)])  # across it, towards growing longitude
+    along = c[:, :2] @ u
+    across = c[:, :2] @ w
+    out = np.where(across >= 0, 1, 0).astype(np.int64)
+    out[(along <= 0) | (np.abs(across) >= width)] = -1
+    return out
 
 
 def equirect_seam_bands(xyz: Any, width: float) -> tuple[np.ndarray, np.ndarray]:
