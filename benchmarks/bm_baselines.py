@@ -8,7 +8,8 @@ each method: wall time (split by stage for the unwrap routes), the network-free
 palette ratio, variogram pattern distance and texture distance
 (``pointstyle.stylize.evaluate_result``), the seam ratio (mean colour
 difference of neighbours across the equirectangular cut meridian phi = pi
-over that across the meridian phi = 0, where the image is continuous:
+over the mean of that across seven other meridians (phi = k pi / 4), where the
+image is continuous:
 ``pointstyle.metrics.cut_ratio``; about 1 where nothing is cut), the pole
 ratio (mean neighbour colour difference within two spacings of the polar axis
 over that elsewhere), and the Chamfer / Hausdorff distance of the result to the content
@@ -85,7 +86,7 @@ def main() -> None:
         width = 2.0 * geometry.point_spacing(content.xyz.double())
         _, poles = equirect_seam_bands(content.xyz, width)
         cut = equirect_cut_sides(content.xyz, 1.5 * width, np.pi)
-        control = equirect_cut_sides(content.xyz, 1.5 * width, 0.0)
+        control = [equirect_cut_sides(content.xyz, 1.5 * width, a * np.pi / 4) for a in (-3, -2, -1, 0, 1, 2, 3)]
         columns = [("content", content), ("style", style)]
         for name in args.methods:
             t0 = time.perf_counter()

@@ -217,7 +217,7 @@ def _score(content, style, result, *, seams: bool = True, views: bool = False) -
         width = 2.0 * geometry.point_spacing(content.xyz.double())
         _, poles = equirect_seam_bands(content.xyz, width)
         cut = equirect_cut_sides(content.xyz, 1.5 * width, np.pi)
-        control = equirect_cut_sides(content.xyz, 1.5 * width, 0.0)
+        control = [equirect_cut_sides(content.xyz, 1.5 * width, a * np.pi / 4) for a in (-3, -2, -1, 0, 1, 2, 3)]
         on_content = PointCloud(content.xyz, content.normals, result.cloud.rgb)
         out["seam_ratio"] = metrics.cut_ratio(on_content, cut, control)
         out["pole_ratio"] = metrics.seam_ratio(on_content, poles)

@@ -558,22 +558,27 @@ def _crossing_difference(x: np.ndarray, colour: np.ndarray, nbr: np.ndarray, sid
     return float(np.linalg.norm(colour[i[cross]] - colour[j[cross]], axis=1).mean())
 
 
-def cut_ratio(cloud: PointCloud, side: ArrayLike, control: ArrayLike, *, k: int = 8) -> float:
-    """Colour difference between neighbours across a suspected cut, over that across a control line.
+def cut_ratio(cloud: PointCloud, side: ArrayLike, control: Union[ArrayLike, Sequence[ArrayLike]], *,
+              k: int = 8) -> float:
+    """Colour difference between neighbours across a suspected cut, over that across control lines.
 
     The sharp test of a seam: an unwrap that cuts the surface along a line
     gives the two sides colours made independently, so neighbours across that
     line differ more than neighbours across any other line drawn the same way
     (the same pair geometry, the same texture). Measured over the ``k``-nearest
     neighbour pairs ``(i, j)`` labelled on opposite sides: mean Delta E 1976 of
-    such pairs for ``side`` over that for ``control``.
+    such pairs for ``side`` over the mean of that figure over the ``control``
+    lines. Use several control lines at several orientations: an oriented
+    pattern (stripes) crossed at right angles differs more than one crossed
+    along its bands, whatever the seams.
 
     Args:
         cloud: the coloured cloud.
         side: ``(N,)`` integers, ``0`` or ``1`` for the two sides of the suspected
             cut near it and ``-1`` elsewhere (e.g.
             :func:`pointstyle.baselines.unwrap.equirect_cut_sides` at ``phi = pi``).
-        control: the same for a line where nothing is cut (e.g. ``phi = 0``).
+        control: the same for a line where nothing is cut (e.g. ``phi = 0``), or
+            a sequence of such label arrays (e.g. seven other meridians).
         k: neighbours per point.
 
     Returns:
@@ -583,9 +588,13 @@ def cut_ratio(cloud: PointCloud, side: ArrayLike, control: ArrayLike, *, k: int 
     """
     cloud = _cloud("cloud", cloud)
     n = cloud.xyz.shape[0]
+    side_arr = _to_numpy("side", side)
+    controls = [_to_numpy("control", c) for c in control] if isinstance(control, (list, tuple)) else [
+        _to_numpy("control", control)]
+    controls = [row for c in controls for row in (c if c.ndim == 2 else c[None])]
     labels = []
-    for name, value in (("side", side), ("control", control)):
-        arr = _to_numpy(name, value).reshape(-1)
+    for name, arr in [("side", side_arr)] + [("control", c) for c in controls]:
+        arr = arr.reshape(-1)
         if arr.shape[0] != n:
             raise ValueError(f"{name} must have {n} entries (one per point), got {arr.shape[0]}")
         labels.append(arr.astype(np.int64))
@@ -594,7 +603,9 @@ def cut_ratio(cloud: PointCloud, side: ArrayLike, control: ArrayLike, *, k: int 
     k = min(_count("k", k), len(x) - 1)
     _, nbr = cKDTree(x).query(x, k=k + 1)
     cut = _crossing_difference(x, colour, nbr[:, 1:], labels[0])
-    ref = _crossing_difference(x, colour, nbr[:, 1:], labels[1])
+    refs = [_crossing_difference(x, colour, nbr[:, 1:], lab) for lab in labels[1:]]
+    refs = [r for r in refs if math.isfinite(r)]
+    ref = float(np.mean(refs)) if refs else float("nan")
     return float(cut / ref) if ref > 0 else float("nan")
 
 

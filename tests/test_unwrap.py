@@ -237,6 +237,9 @@ def test_cut_ratio_sees_the_equirect_seam_of_a_read_back_image_and_not_a_control
     # two meridians where the image is continuous: alike
     control = cut_ratio(cloud, equirect_cut_sides(p, width, np.pi / 2), equirect_cut_sides(p, width, 0.0))
     assert seam > 2.0 and 0.7 < control < 1.4
+    # against several control meridians at once (their mean)
+    others = [equirect_cut_sides(p, width, a * np.pi / 4) for a in (-3, -2, -1, 0, 1, 2, 3)]
+    assert cut_ratio(cloud, equirect_cut_sides(p, width, np.pi), others) > 2.0
     sides = equirect_cut_sides(p, width, np.pi)
     c = p - p.mean(0)
     assert np.all(c[sides >= 0, 0] < 0) and np.all(np.abs(c[sides >= 0, 1]) < width)
