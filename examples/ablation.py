@@ -28,16 +28,18 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=60)
     ap.add_argument("--out", default="out_ablation")
     ap.add_argument("--networks", default="patch,local")
-    ap.add_argument("--losses", default="gram,swd")
+    ap.add_argument("--losses", default="swd,gram")
+    ap.add_argument("--points", type=int, default=8000, help="points of the demo content")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    content, style = demo_content(), image_to_cloud(demo_style())
+    content, style = demo_content(args.points), image_to_cloud(demo_style())
     runs = []
     for net in args.networks.split(","):
         taps = list(getattr(networks.load(net), "default_layers", []))
         variants = [(loss, None) for loss in args.losses.split(",")]
-        variants += [("gram", [t]) for t in taps]  # one tap at a time
+        first = args.losses.split(",")[0]
+        variants += [(first, [t]) for t in taps]  # one tap at a time, with the first loss
         columns = [("style", style)]
         for loss, layers in variants:
             t0 = time.perf_counter()
@@ -46,7 +48,8 @@ def main() -> None:
             m = evaluate_result(content, style, r.cloud, r.config)
             label = f"{net}/{loss}/{'+'.join(layers) if layers else 'all'}"
             runs.append({"run": label, "seconds": round(time.perf_counter() - t0, 2),
-                         "palette_ratio": m["palette_ratio"], "pattern": m["pattern"]})
+                         "palette_ratio": m["palette_ratio"], "pattern": m["pattern"],
+                         "texture_ratio": m["texture_ratio"]})
             columns.append((label, r.cloud))
             print(runs[-1], flush=True)
         save_png(sheet(columns, size=224), out / f"ablation_{net}.png")

@@ -25,6 +25,7 @@ def main() -> None:
     ap.add_argument("out", nargs="?", default="out_colour_transfer")
     ap.add_argument("--steps", type=int, default=150)
     ap.add_argument("--style-scale", type=float, default=ps.StyleConfig().style_scale)
+    ap.add_argument("--points", type=int, default=8000, help="points of the demo content (no CONTENT given)")
     args = ap.parse_args()
 
     if args.content:
@@ -32,7 +33,7 @@ def main() -> None:
     else:
         from pointstyle.data.make_demo import demo_content
 
-        content = demo_content()
+        content = demo_content(args.points)
     if args.style:
         style = ps.load(args.style)
     else:
