@@ -287,3 +287,29 @@ def test_local_features_see_orientation(plane_factory):
     fb = net(c.xyz, c.normals, horizontal, nb)["conv1"]
     ga, gb = gram_matrix(fa), gram_matrix(fb)
     assert float((ga - gb).norm() / ga.norm()) > 0.01
+
+
+# ---------------------------------------------------------------------------- shipped weights
+SHIPPED = networks._shipped_weights()
+
+
+@pytest.mark.skipif(not (SHIPPED / "local.pt").exists(), reason="no shipped local weights in this checkout")
+def test_shipped_local_weights_match_their_card_and_beat_chance(sphere):
+    import hashlib
+
+    card = networks.card("local")
+    blob = (SHIPPED / "local.pt").read_bytes()
+    assert hashlib.sha256(blob).hexdigest() == card["sha256"] and len(blob) <= 5_000_000
+    net = networks.load("local", weights="trained")
+    assert net.init == "trained"
+    rand = networks.load("local", weights="random", seed=card["init_seed"])
+    assert any(not torch.equal(a, b) for a, b in zip(net.state_dict().values(), rand.state_dict().values()))
+    # the card records held-out accuracy well above chance on every task
+    for task, acc in card["heldout_accuracy"].items():
+        assert acc > 1.5 * card["chance"]["majority"][task], (task, acc)
+    # and stylize runs on them
+    from pointstyle import stylize
+
+    res = stylize(sphere, np.zeros((16, 16, 3), np.uint8) + 100, steps=2, progress=False, network="local",
+                  weights="trained")
+    assert res.info["network_init"] == "trained"
