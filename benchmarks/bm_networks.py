@@ -4,9 +4,11 @@
 
 For each pair (``pointstyle.bench.pairs``), ``stylize`` with the default
 settings on: the weight-free ``patch`` pyramid (the default network), the
-``local`` network with seeded random weights, and the ``local`` network with
+``local`` network with seeded random weights, the ``local`` network with
 the weights shipped in ``networks/weights/local.pt`` (``weights="trained"``,
-trained by ``pointstyle networks train local``), each scored with the
+trained by ``pointstyle networks train local``) and ``pointnet-mw`` with its
+weights trained on the same data (its random-weight figures, same settings,
+are in ``quality.md``), each scored with the
 network-free metrics (palette ratio, variogram pattern distance, texture
 distance) and rendered. Writes ``benchmarks/results/networks.json``,
 ``networks.md`` and ``networks_<pair>.png``.
@@ -26,6 +28,7 @@ RUNS = {
     "patch (default)": {},
     "local, random": {"network": "local", "weights": "random"},
     "local, trained": {"network": "local", "weights": "trained"},
+    "pointnet-mw, trained": {"network": "pointnet-mw", "weights": "trained"},
 }
 
 
