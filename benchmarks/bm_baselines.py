@@ -17,7 +17,9 @@ relative to its bounding-box diagonal (the "noise sphere" measure, for methods
 that move points).
 
 Writes ``benchmarks/results/baselines.json``, ``baselines.md``, one sheet per
-pair ``baselines_<pair>.png`` and, with ``--tsne-sizes``, ``baselines_tsne.json``.
+pair ``baselines_<pair>.png``, ``baselines_seams.png`` (pointstyle and the
+equirect unwrap seen from the cut's side) and, with ``--tsne-sizes``,
+``baselines_tsne.json`` (names suffixed with ``--tag``).
 """
 
 from __future__ import annotations
@@ -71,6 +73,7 @@ def main() -> None:
     ap.add_argument("--pairs", nargs="+", default=["blob-stripes", "blob-coffee", "torus-ihc", "ant-chelsea"])
     ap.add_argument("--methods", nargs="+", default=list(RUNS), choices=list(RUNS))
     ap.add_argument("--tsne-sizes", nargs="*", type=int, default=[])
+    ap.add_argument("--tag", default="", help="suffix of the output names (baselines<tag>.json ...)")
     args = ap.parse_args()
     import pointstyle as ps
     from pointstyle import geometry, metrics
@@ -80,7 +83,7 @@ def main() -> None:
     from pointstyle.render import save_png, sheet
     from pointstyle.stylize import evaluate_result
 
-    rows = []
+    rows, seam_columns = [], []
     for pair, content, style in pairs(args.pairs, args.points):
         diag = float((content.xyz.max(0).values - content.xyz.min(0).values).norm())
         width = 2.0 * geometry.point_spacing(content.xyz.double())
@@ -104,8 +107,13 @@ def main() -> None:
             rows.append(row)
             print({k: (round(v, 4) if isinstance(v, float) else v) for k, v in row.items()}, flush=True)
             columns.append((f"{name} ({seconds:.0f} s)", r.cloud))
-        save_png(sheet(columns, size=224), RESULTS / f"baselines_{pair}.png")
-    write_json("baselines.json", {"machine": machine(), "steps": args.steps, "points": args.points, "rows": rows})
+            if name in ("pointstyle", "unwrap-equirect"):
+                seam_columns.append((f"{pair}: {name}, seam {row['seam_ratio']:.2f}", r.cloud))
+        save_png(sheet(columns, size=224), RESULTS / f"baselines_{pair}{args.tag}.png")
+    if seam_columns:  # the cut meridian phi = pi faces the camera at azimuth 180 (x < 0)
+        save_png(sheet(seam_columns, views=((180.0, 10.0), (180.0, 60.0)), size=256),
+                 RESULTS / f"baselines_seams{args.tag}.png")
+    write_json(f"baselines{args.tag}.json", {"machine": machine(), "steps": args.steps, "points": args.points, "rows": rows})
     lines = ["| pair | method | s | stages (s) | palette ratio | pattern | texture ratio | seam ratio | pole ratio "
              "| Chamfer / diag | Hausdorff / diag |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
@@ -113,9 +121,9 @@ def main() -> None:
         lines.append(f"| {r['pair']} | {r['method']} | {r['seconds']:.1f} | {st} | {r['palette_ratio']:.3f} "
                      f"| {r['pattern']:.3f} | {r['texture_ratio']:.3f} | {r['seam_ratio']:.2f} | {r['pole_ratio']:.2f} "
                      f"| {r['chamfer_rel']:.4f} | {r['hausdorff_rel']:.4f} |")
-    (RESULTS / "baselines.md").write_text("\n".join(lines) + "\n")
+    (RESULTS / f"baselines{args.tag}.md").write_text("\n".join(lines) + "\n")
     if args.tsne_sizes:
-        write_json("baselines_tsne.json", {"machine": machine(), "rows": tsne_scaling(args.tsne_sizes)})
+        write_json(f"baselines_tsne{args.tag}.json", {"machine": machine(), "rows": tsne_scaling(args.tsne_sizes)})
 
 
 if __name__ == "__main__":
