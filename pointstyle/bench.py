@@ -56,6 +56,7 @@ METHODS: dict[str, dict[str, Any]] = {
     "pointstyle": {},
     "pointstyle-gram": {"style_loss": "gram", "palette_weight": 1.0},
     "pointstyle-local": {"network": "local"},
+    "pointstyle-local-trained": {"network": "local", "weights": "trained"},
     "pointstyle-offsets": {"offsets": True},
     "reinhard": {"method": "reinhard"},
     "psnet": {"method": "psnet"},
@@ -96,8 +97,8 @@ class Suite:
 SUITES: dict[str, Suite] = {
     "quick": Suite(
         pairs=("blob-stripes", "ant-chelsea"), sizes=(3000,), steps=60,
-        methods=("pointstyle", "pointstyle-gram", "reinhard", "psnet", "mazeika-xyz", "mazeika-rgb",
-                 "unwrap-equirect", "unwrap-tsne"),
+        methods=("pointstyle", "pointstyle-gram", "pointstyle-local-trained", "reinhard", "psnet", "mazeika-xyz",
+                 "mazeika-rgb", "unwrap-equirect", "unwrap-tsne"),
         scaling_pair="blob-stripes", scaling_sizes=(10_000, 30_000),
         scaling_methods=("pointstyle", "reinhard", "mazeika-xyz", "unwrap-equirect"), scaling_steps=10,
         stability_pair="blob-stripes", stability_points=1500,
