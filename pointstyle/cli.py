@@ -57,7 +57,9 @@ def _config_from_args(args: argparse.Namespace):
     kw = {"steps": args.steps, "seed": args.seed, "offsets": args.offsets, "progress": not args.quiet}
     if args.style_scale is not None:
         kw["style_scale"] = args.style_scale
-    for name in ("network", "style_loss", "optimizer"):
+    if getattr(args, "random_weights", False):
+        kw["weights"] = "random"
+    for name in ("network", "style_loss", "optimizer", "weights"):
         v = getattr(args, name, None)
         if v is not None:
             kw[name] = v
@@ -255,6 +257,10 @@ def _add_style_options(p: argparse.ArgumentParser, steps_default: int) -> None:
     p.add_argument("--method", default="pointstyle",
                    help="pointstyle (default) or a baseline: reinhard, mazeika, psnet, unwrap-equirect, unwrap-tsne")
     p.add_argument("--network", default=None, help="network name (see pointstyle.networks.available())")
+    p.add_argument("--weights", default=None, choices=["random", "trained"],
+                   help="the network's weights: seeded random (default) or the shipped trained ones")
+    p.add_argument("--random-weights", dest="random_weights", action="store_true",
+                   help="the same architecture untrained (seeded random weights), for ablations")
     p.add_argument("--style-loss", dest="style_loss", default=None, help="gram, swd or nnfm")
     p.add_argument("--optimizer", default=None, help="lbfgs or adam")
     p.add_argument("--layers", default=None, help="comma-separated taps to match")

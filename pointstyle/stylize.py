@@ -50,7 +50,9 @@ class StyleConfig:
     network: str = "patch"
     """Registered network name (see ``pointstyle.networks.available()``)."""
     weights: str = "random"
-    """``"random"``: the architecture with a deterministic seeded initialisation (untrained)."""
+    """``"random"``: the architecture with a deterministic seeded initialisation (untrained);
+    ``"trained"``: the weights shipped in ``networks/weights/`` (``local`` and ``pointnet-mw``,
+    made by ``pointstyle networks train``; their sha256 is checked on loading)."""
     network_seed: int = 0
     """Seed of the network's random initialisation."""
     layers: Optional[Sequence[str]] = None

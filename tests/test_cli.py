@@ -12,7 +12,7 @@ import pytest
 import torch
 from PIL import Image
 
-from pointstyle import PointCloud, load, save
+from pointstyle import PointCloud, load, networks, save
 from pointstyle.cli import main
 
 
@@ -64,6 +64,17 @@ def test_transfer_with_render_and_options(tmp_path, inputs):
     assert len(load(out / "r.ply")) == 400
     img = np.asarray(Image.open(out / "sheet.png"))
     assert img.shape[1] == 3 * 320 and img.shape[0] > 2 * 320  # content / style / result, two views
+
+
+@pytest.mark.skipif(not (networks._shipped_weights() / "local.pt").exists(), reason="no shipped local weights")
+@pytest.mark.parametrize("flags, init", [(["--weights", "trained"], "trained"), (["--random-weights"], "random")])
+def test_transfer_trained_or_random_weights(tmp_path, inputs, flags, init):
+    content, style = inputs
+    rc = main(["transfer", str(content), str(style), "-o", str(tmp_path / "r.ply"), "--steps", "1", "--quiet",
+               "--network", "local", "--points", "300", *flags])
+    assert rc == 0
+    summary = json.loads((tmp_path / "r.json").read_text())
+    assert summary["config"]["weights"] == init and summary["info"]["network_init"] == init
 
 
 def test_transfer_with_offsets(tmp_path, inputs, sphere):
