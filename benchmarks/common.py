@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import os
 import platform
-import resource
 import subprocess
 import sys
 from pathlib import Path
@@ -45,8 +44,10 @@ def machine() -> dict[str, Any]:
 
 
 def peak_rss_gib() -> float:
-    """Peak resident memory of this process so far (Linux reports KiB)."""
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2 ** 20
+    """Peak resident memory of this process so far, GiB (``VmHWM``; ``ru_maxrss`` survives exec on Linux)."""
+    from pointstyle.bench import _peak_rss_gib
+
+    return _peak_rss_gib()
 
 
 def write_json(name: str, data: dict[str, Any]) -> Path:

@@ -239,8 +239,6 @@ def run_spec(spec: dict[str, Any], *, score: bool = True) -> dict[str, Any]:
 
     Exceptions are caught and recorded as ``status = "error"`` with the message.
     """
-    import resource
-
     from .stylize import stylize
 
     (name, content, style), = pairs([spec["pair"]], spec["points"], seed=spec["seed"])
@@ -256,11 +254,27 @@ def run_spec(spec: dict[str, Any], *, score: bool = True) -> dict[str, Any]:
     rec = _record(spec, seconds=seconds, setup_seconds=r.setup_seconds, steps_run=max(r.steps - 1, 0),
                   step_seconds=r.info.get("step_seconds_median"),
                   stages={k: r.info[k] for k in ("projection", "tsne", "nst", "readback") if k in r.info},
-                  status=classify(content, r.cloud, r.history),
-                  peak_rss_gib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2 ** 20)
+                  status=classify(content, r.cloud, r.history), peak_rss_gib=_peak_rss_gib())
     if score and rec["status"] != "nan":
         rec.update(_score(content, style, r, views=spec["experiment"] == "accuracy"))
     return rec
+
+
+def _peak_rss_gib() -> float:
+    """Peak resident memory of this process, GiB: ``VmHWM`` of ``/proc/self/status`` where there is one.
+
+    Not ``ru_maxrss``: on Linux that survives ``exec``, so a worker started by a
+    large parent would report the parent's peak.
+    """
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 2 ** 20  # kB
+    except (OSError, ValueError, IndexError):
+        pass
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2 ** 20
 
 
 def _key(spec: dict[str, Any]) -> str:
@@ -519,7 +533,8 @@ def plot_scaling(scaling: list[dict[str, Any]], path: Path) -> None:
         ax.set_yscale("log")
         ax.set_xlabel("content points")
         ax.grid(alpha=0.3, which="both")
-    axes[0].legend(fontsize=8)
+    if axes[0].get_legend_handles_labels()[0]:
+        axes[0].legend(fontsize=8)
     fig.suptitle("Scaling (x: the run timed out, failed, or was skipped after failing at a smaller size)")
     fig.tight_layout()
     _save(fig, path)

@@ -114,3 +114,18 @@ def test_only_runs_the_named_experiments_and_refuses_unknown_ones(tmp_path):
     assert len(lines) == 1 and summary["scaling"] == [] and summary["stability"] == []
     with pytest.raises(ValueError, match="--only"):
         run_suite(suite, tmp_path / "o", only=["speed"])
+
+
+def test_a_worker_reports_its_own_peak_memory_not_its_parents():
+    import subprocess
+    import sys
+
+    from pointstyle.bench import _peak_rss_gib
+
+    big = np.ones(60_000_000)  # 480 MB touched in this (parent) process
+    parent = _peak_rss_gib()
+    out = subprocess.run([sys.executable, "-c", "from pointstyle.bench import _peak_rss_gib; print(_peak_rss_gib())"],
+                         capture_output=True, text=True, timeout=120)
+    child = float(out.stdout.strip().splitlines()[-1])
+    assert 0.01 < child < parent - 0.3, (child, parent)
+    del big
