@@ -96,7 +96,7 @@ class Suite:
 
 SUITES: dict[str, Suite] = {
     "quick": Suite(
-        pairs=("blob-stripes", "ant-chelsea"), sizes=(3000,), steps=60,
+        pairs=("blob-stripes", "ant-chelsea", "torus-cells"), sizes=(3000,), steps=60,
         methods=("pointstyle", "pointstyle-gram", "pointstyle-local-trained", "reinhard", "psnet", "mazeika-xyz",
                  "mazeika-rgb", "unwrap-equirect", "unwrap-tsne"),
         scaling_pair="blob-stripes", scaling_sizes=(10_000, 30_000),
@@ -104,7 +104,8 @@ SUITES: dict[str, Suite] = {
         stability_pair="blob-stripes", stability_points=1500,
         stability_methods=("pointstyle", "reinhard", "mazeika-xyz", "mazeika-rgb"), seeds=10, timeout_s=120.0),
     "full": Suite(
-        pairs=("blob-stripes", "blob-coffee", "torus-ihc", "ant-chelsea"), sizes=(4000, 16000), steps=150,
+        pairs=("blob-stripes", "blob-coffee", "torus-ihc", "ant-chelsea", "torus-cells"), sizes=(4000, 16000),
+        steps=150,
         methods=tuple(METHODS),
         scaling_pair="blob-stripes", scaling_sizes=(10_000, 30_000, 100_000, 300_000, 1_000_000),
         scaling_methods=("pointstyle", "reinhard", "psnet", "mazeika-xyz", "unwrap-equirect", "unwrap-tsne"),
@@ -139,7 +140,27 @@ def _pyvista_mesh(name: str):
     return trimesh.load(os.path.join(os.path.dirname(spec.origin), "examples", name), force="mesh")
 
 
-PAIR_NAMES = ("blob-stripes", "blob-coffee", "torus-ihc", "ant-chelsea")
+PAIR_NAMES = ("blob-stripes", "blob-coffee", "torus-ihc", "ant-chelsea", "torus-cells")
+
+
+def cells_cloud(points: int = 20000, seed: int = 0):
+    """A coloured *cloud* as a style: a sphere sampled at ``points`` points, painted with
+    Voronoi cells (three colours, dark borders) by :func:`pointstyle.networks.data.voronoi`."""
+    import trimesh
+
+    from .cloud import PointCloud
+    from .networks import data
+
+    cloud = PointCloud.from_trimesh(trimesh.creation.icosphere(subdivisions=4), points, seed=seed)
+    xyz = cloud.xyz.double().numpy()
+    rng = np.random.default_rng(seed)
+    seeds = xyz[rng.choice(len(xyz), 160, replace=False)]
+    palette = np.array([[0.85, 0.25, 0.2], [0.95, 0.8, 0.3], [0.2, 0.45, 0.75]])
+    rgb = data.voronoi(xyz, seeds, palette[rng.integers(0, 3, len(seeds))], border=0.015,
+                       border_colour=(0.08, 0.06, 0.05))
+    import torch
+
+    return cloud.with_rgb(torch.as_tensor(rgb, dtype=cloud.xyz.dtype))
 
 
 def pairs(names: Sequence[str] = PAIR_NAMES, points: int = 8000, seed: int = 0) -> list[tuple[str, Any, Any]]:
@@ -148,8 +169,9 @@ def pairs(names: Sequence[str] = PAIR_NAMES, points: int = 8000, seed: int = 0) 
     - ``blob-stripes``: the demo blob and the demo stripes image (both shipped with pointstyle);
     - ``blob-coffee``: the demo blob and ``skimage.data.coffee()``, a photograph;
     - ``torus-ihc``: a trimesh torus with a colour ramp and ``skimage.data.immunohistochemistry()``;
-    - ``ant-chelsea``: pyvista's ``ant.ply`` (a real scanned-style mesh, 912 faces) with a colour ramp
-      and ``skimage.data.chelsea()`` (needs ``pip install pyvista``).
+    - ``ant-chelsea``: pyvista's ``ant.ply`` (a real mesh, 912 faces) with a colour ramp
+      and ``skimage.data.chelsea()`` (needs ``pip install pyvista``);
+    - ``torus-cells``: the ramped torus and a coloured *cloud* as the style (:func:`cells_cloud`).
 
     Args:
         names: which pairs.
@@ -171,6 +193,8 @@ def pairs(names: Sequence[str] = PAIR_NAMES, points: int = 8000, seed: int = 0) 
                               image_to_cloud(skimage.data.immunohistochemistry())),
         "ant-chelsea": lambda: (smooth_colours(PointCloud.from_trimesh(_pyvista_mesh("ant.ply"), points, seed=seed)),
                                 image_to_cloud(skimage.data.chelsea())),
+        "torus-cells": lambda: (smooth_colours(PointCloud.from_trimesh(trimesh.creation.torus(1.0, 0.45), points,
+                                                                        seed=seed)), cells_cloud()),
     }
     unknown = [n for n in names if n not in makers]
     if unknown:

@@ -51,6 +51,10 @@ def test_pairs_are_smooth_contents_and_textured_styles():
     assert [g[0] for g in got] == ["blob-stripes", "torus-ihc"]
     for _, content, style in got:
         assert len(content) == 500 and len(style) > 10_000
+    (_, _, cells), = pairs(["torus-cells"], points=500)  # a coloured cloud as the style, not an image
+    from pointstyle.render import is_flat
+
+    assert not is_flat(cells) and len(cells) == 20000 and float(cells.rgb.std(0).sum()) > 0.3
     with pytest.raises(ValueError, match="unknown pair"):
         pairs(["nope"])
 
