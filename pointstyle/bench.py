@@ -213,15 +213,20 @@ def classify(content, result, history: Sequence[float] = ()) -> str:
     """
     import torch
 
-    from .metrics import content_preservation, lab
+    from .metrics import lab
 
     if not (torch.isfinite(result.xyz).all() and torch.isfinite(result.rgb).all()):
         return "nan"
     h = [float(v) for v in history]
     if h and (not all(math.isfinite(v) for v in h) or h[-1] > 1.01 * h[0] + 1e-12):
         return "diverged"
-    if not torch.equal(result.xyz, content.xyz):
-        if content_preservation(content, result)["chamfer_rel"] > NOISE_SPHERE_BOUND:
+    xc, xr = content.xyz.double().numpy(), result.xyz.double().numpy()
+    diag = float(np.linalg.norm(xc.max(0) - xc.min(0))) or 1.0
+    if np.abs(xc - xr).max() > 1e-6 * diag:  # moved: Chamfer of the result to the content, over the diagonal
+        from scipy.spatial import cKDTree
+
+        chamfer = 0.5 * (cKDTree(xc).query(xr)[0].mean() + cKDTree(xr).query(xc)[0].mean())
+        if chamfer > NOISE_SPHERE_BOUND * diag:
             return "noise-sphere"
     if float(np.asarray(lab(result.rgb.clamp(0, 1).double().numpy())).std(0).sum()) < COLLAPSE_BOUND:
         return "collapsed"

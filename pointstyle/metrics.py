@@ -641,7 +641,7 @@ def content_preservation(content: PointCloud, result: PointCloud, *, k: int = 16
     xc = _points("content.xyz", content.xyz)
     xr = _points("result.xyz", result.xyz)
     diag = float(np.linalg.norm(xc.max(0) - xc.min(0))) or 1.0
-    if np.array_equal(xc, xr):
+    if np.abs(xc - xr).max() <= 1e-6 * diag:  # not moved (up to the round-off of a normalise / restore)
         return {"luminance_corr": corr, "chamfer_rel": 0.0, "hausdorff_rel": 0.0, "normal_consistency": 1.0}
     d_rc, _ = cKDTree(xc).query(xr)
     d_cr, _ = cKDTree(xr).query(xc)
