@@ -34,18 +34,13 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import RESULTS, machine, write_json  # noqa: E402
 
-RUNS = {
-    "pointstyle": {},
-    "pointstyle-offsets": {"offsets": True},
-    "reinhard": {"method": "reinhard"},
-    "psnet": {"method": "psnet"},
-    "mazeika-xyz": {"method": "mazeika", "method_options": {"layer": "conv3", "loss": "gram",
-                                                            "style_weight": 2.0 ** 8}},
-    "mazeika-rgb": {"method": "mazeika", "method_options": {"layer": "conv3", "loss": "gram", "optimise": "rgb"}},
-    "unwrap-equirect": {"method": "unwrap-equirect"},
-    "unwrap-equirect-noise": {"method": "unwrap-equirect", "method_options": {"init": "noise"}},
-    "unwrap-tsne": {"method": "unwrap-tsne"},
-}
+from pointstyle.bench import METHODS  # noqa: E402
+
+# the bench suite's methods, plus the equirect route with its image optimisation started from noise
+RUNS = {name: METHODS[name] for name in ("pointstyle", "pointstyle-offsets", "reinhard", "psnet", "mazeika-xyz",
+                                         "mazeika-rgb", "unwrap-equirect")}
+RUNS["unwrap-equirect-noise"] = {"method": "unwrap-equirect", "method_options": {"init": "noise"}}
+RUNS["unwrap-tsne"] = METHODS["unwrap-tsne"]
 
 
 def tsne_scaling(sizes, seed: int = 0) -> list[dict]:

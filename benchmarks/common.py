@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import json
 import os
-import platform
 import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -23,24 +21,15 @@ def git_commit() -> str | None:
 
 
 def machine() -> dict[str, Any]:
-    import torch
+    """The bench suite's machine description, plus the commit, the memory and the device."""
+    from pointstyle.bench import _machine
 
-    cpu = platform.processor() or ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
     mem = None
     try:
         mem = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2 ** 30
     except (ValueError, OSError):
         pass
-    return {"commit": git_commit(), "python": sys.version.split()[0], "torch": torch.__version__,
-            "cpu": cpu, "cores": os.cpu_count(), "memory_gib": mem, "torch_threads": torch.get_num_threads(),
-            "device": "cpu"}
+    return {"commit": git_commit(), **_machine(), "memory_gib": mem, "device": "cpu"}
 
 
 def peak_rss_gib() -> float:
