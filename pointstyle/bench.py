@@ -213,21 +213,15 @@ def classify(content, result, history: Sequence[float] = ()) -> str:
     """
     import torch
 
-    from .metrics import lab
+    from .metrics import content_preservation, lab
 
     if not (torch.isfinite(result.xyz).all() and torch.isfinite(result.rgb).all()):
         return "nan"
     h = [float(v) for v in history]
     if h and (not all(math.isfinite(v) for v in h) or h[-1] > 1.01 * h[0] + 1e-12):
         return "diverged"
-    xc, xr = content.xyz.double().numpy(), result.xyz.double().numpy()
-    diag = float(np.linalg.norm(xc.max(0) - xc.min(0))) or 1.0
-    if np.abs(xc - xr).max() > 1e-6 * diag:  # moved: Chamfer of the result to the content, over the diagonal
-        from scipy.spatial import cKDTree
-
-        chamfer = 0.5 * (cKDTree(xc).query(xr)[0].mean() + cKDTree(xr).query(xc)[0].mean())
-        if chamfer > NOISE_SPHERE_BOUND * diag:
-            return "noise-sphere"
+    if content_preservation(content, result, normals=False)["chamfer_rel"] > NOISE_SPHERE_BOUND:
+        return "noise-sphere"
     if float(np.asarray(lab(result.rgb.clamp(0, 1).double().numpy())).std(0).sum()) < COLLAPSE_BOUND:
         return "collapsed"
     return "ok"
@@ -377,6 +371,7 @@ def run_suite(suite: str | Suite, out: str | os.PathLike, *, only: Sequence[str]
         raise NotADirectoryError(f"{out}: exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
     specs = {k: v for k, v in _specs(suite).items() if k in only}
+    summary: dict[str, Any] = {}
     total = sum(len(v) for v in specs.values())
     done = 0
     t_start = time.perf_counter()
@@ -403,8 +398,8 @@ def run_suite(suite: str | Suite, out: str | os.PathLike, *, only: Sequence[str]
             _write_json(path, rec)
             log(f"[{done}/{total} {time.perf_counter() - t_start:6.0f}s] {experiment:9s} {_key(spec):44s} "
                 f"{rec.get('status'):12s} {rec.get('seconds', float('nan')):7.1f}s")
-        report(out, name, suite)
-    return report(out, name, suite)
+        summary = report(out, name, suite)  # after each experiment, so a stopped suite leaves its charts
+    return summary
 
 
 # ---------------------------------------------------------------------------- report and charts

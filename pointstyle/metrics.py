@@ -610,13 +610,15 @@ def cut_ratio(cloud: PointCloud, side: ArrayLike, control: Union[ArrayLike, Sequ
 
 
 # ---------------------------------------------------------------------------- content
-def content_preservation(content: PointCloud, result: PointCloud, *, k: int = 16) -> dict:
+def content_preservation(content: PointCloud, result: PointCloud, *, k: int = 16, normals: bool = True) -> dict:
     """How much of the content a result keeps: luminance structure and, for moved points, geometry.
 
     Args:
         content: the input cloud.
         result: the output cloud, point for point (same ``N``).
         k: neighbours for the normals re-estimated on a moved result.
+        normals: re-estimate them at all (``False``: ``normal_consistency`` is
+            ``nan`` for a moved result; the costly part at 100k points and more).
 
     Returns:
         A dict of floats:
@@ -645,14 +647,16 @@ def content_preservation(content: PointCloud, result: PointCloud, *, k: int = 16
         return {"luminance_corr": corr, "chamfer_rel": 0.0, "hausdorff_rel": 0.0, "normal_consistency": 1.0}
     d_rc, _ = cKDTree(xc).query(xr)
     d_cr, _ = cKDTree(xr).query(xc)
-    from .geometry import estimate_normals
+    consistency = float("nan")
+    if normals:
+        from .geometry import estimate_normals
 
-    n_r = estimate_normals(xr, k=min(k, len(xr) - 1))
-    n_c = _to_numpy("content.normals", content.normals)
-    n_c = n_c / np.linalg.norm(n_c, axis=1, keepdims=True).clip(1e-12)
+        n_r = estimate_normals(xr, k=min(k, len(xr) - 1))
+        n_c = _to_numpy("content.normals", content.normals)
+        n_c = n_c / np.linalg.norm(n_c, axis=1, keepdims=True).clip(1e-12)
+        consistency = float(np.abs((n_r * n_c).sum(1)).mean())
     return {"luminance_corr": corr, "chamfer_rel": float(0.5 * (d_rc.mean() + d_cr.mean()) / diag),
-            "hausdorff_rel": float(max(d_rc.max(), d_cr.max()) / diag),
-            "normal_consistency": float(np.abs((n_r * n_c).sum(1)).mean())}
+            "hausdorff_rel": float(max(d_rc.max(), d_cr.max()) / diag), "normal_consistency": consistency}
 
 
 # ---------------------------------------------------------------------------- view-based (VGG19)
