@@ -43,6 +43,10 @@ EVAL_SEED = 7_000_000
 def probe_accuracy(x: np.ndarray, y: np.ndarray, train_idx: np.ndarray, test_idx: np.ndarray) -> float:
     """Test accuracy of a standardised logistic regression fitted on ``train_idx``.
 
+    Its L2 strength is chosen by 3-fold cross-validation on the train split
+    (``C`` in 0.001 ... 10): with few samples and hundreds of feature
+    dimensions a fixed ``C`` measures overfitting more than the features.
+
     Args:
         x: ``(n, d)`` features.
         y: ``(n,)`` integer labels.
@@ -52,16 +56,22 @@ def probe_accuracy(x: np.ndarray, y: np.ndarray, train_idx: np.ndarray, test_idx
         Accuracy in ``[0, 1]`` (a train split with one class predicts that class).
     """
     from sklearn.exceptions import ConvergenceWarning
-    from sklearn.linear_model import LogisticRegression
+    from sklearn.linear_model import LogisticRegression, LogisticRegressionCV
     from sklearn.pipeline import make_pipeline
     from sklearn.preprocessing import StandardScaler
 
     y_tr = y[train_idx]
     if len(np.unique(y_tr)) < 2:
         return float(np.mean(y[test_idx] == y_tr[0]))
-    model = make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000))
+    folds = int(min(3, np.bincount(y_tr).max()))
+    if folds >= 2 and np.bincount(y_tr)[np.bincount(y_tr) > 0].min() >= folds:
+        clf = LogisticRegressionCV(Cs=[0.001, 0.01, 0.1, 1.0, 10.0], cv=folds, max_iter=2000)
+    else:  # too few samples per class to cross-validate
+        clf = LogisticRegression(max_iter=2000)
+    model = make_pipeline(StandardScaler(), clf)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
+        warnings.simplefilter("ignore", FutureWarning)  # scikit-learn's notices of changing defaults
         model.fit(x[train_idx], y_tr)
     return float(model.score(x[test_idx], y[test_idx]))
 
@@ -82,7 +92,7 @@ def evaluate(
     weights: str = "trained",
     *,
     seed: int = EVAL_SEED,
-    samples: int = 140,
+    samples: int = 420,
     points_range: Optional[Sequence[int]] = None,
     weights_dir: Union[str, os.PathLike, None] = None,
     test_fraction: float = 0.5,
@@ -175,8 +185,8 @@ def evaluate(
         "heads": {t: head_correct[t] / samples for t in D.TASKS} if heads is not None else None,
         "head_taps": list(taps), "chance": chance, "seconds": round(time.perf_counter() - t0, 3),
         "notes": {
-            "probe": "texture family; per tap mean+std over points; standardised logistic regression, "
-                     "fit on the train split, scored on the test split",
+            "probe": "texture family; per tap mean+std over points; standardised logistic regression (L2 by "
+                     "3-fold CV), fit on the train split, scored on the test split",
             "head_probe": "per task; mean+max of the head taps; logistic regression on the frozen network "
                           "(for random weights: only the heads trained)",
             "heads": "trained heads shipped with the weights, scored on every fresh sample" if heads is not None

@@ -59,7 +59,7 @@ def _config_from_args(args: argparse.Namespace):
         kw["style_scale"] = args.style_scale
     if getattr(args, "random_weights", False):
         kw["weights"] = "random"
-    for name in ("network", "style_loss", "optimizer", "weights"):
+    for name in ("network", "style_loss", "optimizer", "weights", "weights_dir"):
         v = getattr(args, name, None)
         if v is not None:
             kw[name] = v
@@ -258,7 +258,9 @@ def _add_style_options(p: argparse.ArgumentParser, steps_default: int) -> None:
                    help="pointstyle (default) or a baseline: reinhard, mazeika, psnet, unwrap-equirect, unwrap-tsne")
     p.add_argument("--network", default=None, help="network name (see pointstyle.networks.available())")
     p.add_argument("--weights", default=None, choices=["random", "trained"],
-                   help="the network's weights: seeded random (default) or the shipped trained ones")
+                   help="the network's weights: trained (default where the network has them) or seeded random")
+    p.add_argument("--weights-dir", dest="weights_dir", default=None,
+                   help="folder of trained weights (from `pointstyle networks train NAME --out DIR`)")
     p.add_argument("--random-weights", dest="random_weights", action="store_true",
                    help="the same architecture untrained (seeded random weights), for ablations")
     p.add_argument("--style-loss", dest="style_loss", default=None, help="gram, swd or nnfm")
@@ -324,7 +326,7 @@ def build_parser() -> argparse.ArgumentParser:
     ne.add_argument("name", help="a registered network")
     ne.add_argument("--random-weights", dest="random_weights", action="store_true",
                     help="score the seeded random initialisation instead of trained weights")
-    ne.add_argument("--samples", type=int, default=140, help="fresh samples (default 140)")
+    ne.add_argument("--samples", type=int, default=420, help="fresh samples (default 420)")
     ne.add_argument("--weights-dir", dest="weights_dir", default=None, help="folder of trained weights")
     ne.add_argument("--seed", type=int, default=None, help="seed of the evaluation data")
     ne.add_argument("--points", default=None, help="LO,HI points per sample")
