@@ -3,12 +3,11 @@
     python benchmarks/bm_networks.py [--pairs blob-stripes blob-coffee torus-ihc] [--steps N]
 
 For each pair (``pointstyle.bench.pairs``), ``stylize`` with the default
-settings on: the weight-free ``patch`` pyramid (the default network), the
-``local`` network with seeded random weights, the ``local`` network with
-the weights shipped in ``networks/weights/local.pt`` (``weights="trained"``,
-trained by ``pointstyle networks train local``) and ``pointnet-mw`` with its
-weights trained on the same data (its random-weight figures, same settings,
-are in ``quality.md``), each scored with the
+settings on: the ``local`` network with the weights shipped in
+``networks/weights/local.pt`` (the default; trained by ``pointstyle networks
+train local``), the same architecture with seeded random weights, the
+weight-free ``patch`` pyramid, and ``pointnet-mw`` with its weights trained on
+the same data and with random weights, each scored with the
 network-free metrics (palette ratio, variogram pattern distance, texture
 distance) and rendered. Writes ``benchmarks/results/networks.json``,
 ``networks.md`` and ``networks_<pair>.png``.
@@ -25,10 +24,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import RESULTS, machine, write_json  # noqa: E402
 
 RUNS = {
-    "patch (default)": {},
+    "local, trained (default)": {},
     "local, random": {"network": "local", "weights": "random"},
-    "local, trained": {"network": "local", "weights": "trained"},
+    "patch (no weights)": {"network": "patch"},
     "pointnet-mw, trained": {"network": "pointnet-mw", "weights": "trained"},
+    "pointnet-mw, random": {"network": "pointnet-mw", "weights": "random"},
 }
 
 

@@ -1,12 +1,13 @@
 """Quality: palette and pattern of each method on content/style pairs.
 
-    python benchmarks/bm_quality.py            # 4 pairs x 5 methods (about 15 minutes here)
+    python benchmarks/bm_quality.py            # 4 pairs x 6 methods (about 15 minutes here)
     python benchmarks/bm_quality.py --quick    # 1 pair, 30 steps
 
 For each pair the content is a smooth-coloured shape and the style a textured
-image (``pointstyle.bench.pairs``). Methods: pointstyle's default (weight-free
-oriented patch pyramid + sliced Wasserstein + palette term), the same with Gram
-losses, the tangent-frame ``local`` network with random weights, the
+image (``pointstyle.bench.pairs``). Methods: pointstyle's default (the
+tangent-frame ``local`` network with the library's trained weights + sliced
+Wasserstein + palette term), the same with Gram losses, the weight-free
+oriented ``patch`` pyramid, the ``local`` network with random weights, the
 Mazeika-Whitehead ``pointnet-mw`` with random weights, and a plain Lab
 mean/std (Reinhard) recolour. Metrics (``pointstyle.metrics``, no network):
 
@@ -41,8 +42,9 @@ from common import RESULTS, machine, write_json  # noqa: E402
 METHODS = {
     "pointstyle": {},
     "pointstyle-gram": {"style_loss": "gram", "palette_weight": 1.0},
-    "local-random": {"network": "local"},
-    "pointnet-mw": {"network": "pointnet-mw"},
+    "patch": {"network": "patch"},
+    "local-random": {"network": "local", "weights": "random"},
+    "pointnet-mw": {"network": "pointnet-mw", "weights": "random"},
 }
 
 

@@ -55,8 +55,8 @@ def main() -> None:
         n, steps, network, tol = json.loads(args.case)
         print(json.dumps(run_case(n, steps, network, tol)))
         return
-    cases = [(10_000, 20, "patch", 0.0)] if args.quick else [
-        (10_000, 150, "patch", 1e-4), (100_000, 150, "patch", 1e-4), (10_000, 150, "local", 1e-4)]
+    cases = [(10_000, 20, "local", 0.0)] if args.quick else [
+        (10_000, 150, "local", 1e-4), (100_000, 150, "local", 1e-4), (10_000, 150, "patch", 1e-4)]
     rows = []
     for case in cases:
         out = subprocess.run([sys.executable, __file__, "--case", json.dumps(case)], capture_output=True, text=True)

@@ -125,7 +125,7 @@ def main() -> None:
             print(f"{name:20s} w=2^{k:<3d} chamfer/diag {d['chamfer_rel']:.4f}  hausdorff/diag {d['hausdorff_rel']:.4f}"
                   f"  ({res.steps - 1} steps, {wall:.1f} s, {res.stop_reason})", flush=True)
         caption = (f"{name}: " + (f"pointnet-mw {args.layer}, {args.loss} loss, positions optimised, init {args.init}"
-                                  if name == "mazeika" else "stylize(offsets=True), patch network")
+                                  if name == "mazeika" else "stylize(offsets=True), trained local network")
                    + f"; {args.steps} steps; label: style weight, Chamfer/diagonal to the content")
         blocks.append(sheet(columns, size=220, caption=caption))
     out = Path(args.out)

@@ -7,9 +7,10 @@
 >>> net = networks.load("local", weights="random", seed=0)
 
 - ``local``: tangent-frame kernel-point convolutions over a surface pyramid
-  (learnable weights: seeded random, or trained with :mod:`.train`).
+  (learnable weights: seeded random, or trained with :mod:`.train`). With its
+  shipped trained weights, the default of ``stylize``.
 - ``patch``: the same oriented stencils and pyramid with no weights at all:
-  each tap is the raw multi-scale colour patch. The default of ``stylize``.
+  each tap is the raw multi-scale colour patch.
 - ``pointnet-mw``: vanilla PointNet as Mazeika & Whitehead used it.
 
 ``weights="random"`` gives an architecture with a deterministic seeded
@@ -23,8 +24,8 @@ the card names the architecture's arguments and the file's sha256, which is
 checked. Train weights with ``pointstyle networks train NAME``
 (:func:`pointstyle.networks.train.train`, on the procedural data of
 :mod:`pointstyle.networks.data`; :func:`pointstyle.networks.evaluate.evaluate`
-probes the result); this version ships none. Results record
-``network_init: "trained"``.
+probes the result). Weights for ``local`` and ``pointnet-mw`` ship in the
+package. Results record ``network_init: "trained"``.
 """
 
 from __future__ import annotations

@@ -55,8 +55,8 @@ COLLAPSE_BOUND = 1.0
 METHODS: dict[str, dict[str, Any]] = {
     "pointstyle": {},
     "pointstyle-gram": {"style_loss": "gram", "palette_weight": 1.0},
-    "pointstyle-local": {"network": "local"},
-    "pointstyle-local-trained": {"network": "local", "weights": "trained"},
+    "pointstyle-patch": {"network": "patch"},
+    "pointstyle-local-random": {"network": "local", "weights": "random"},
     "pointstyle-offsets": {"offsets": True},
     "reinhard": {"method": "reinhard"},
     "psnet": {"method": "psnet"},
@@ -97,7 +97,7 @@ class Suite:
 SUITES: dict[str, Suite] = {
     "quick": Suite(
         pairs=("blob-stripes", "ant-chelsea", "torus-cells"), sizes=(3000,), steps=60,
-        methods=("pointstyle", "pointstyle-gram", "pointstyle-local-trained", "reinhard", "psnet", "mazeika-xyz",
+        methods=("pointstyle", "pointstyle-gram", "pointstyle-patch", "reinhard", "psnet", "mazeika-xyz",
                  "mazeika-rgb", "unwrap-equirect", "unwrap-tsne"),
         scaling_pair="blob-stripes", scaling_sizes=(10_000, 30_000),
         scaling_methods=("pointstyle", "reinhard", "mazeika-xyz", "unwrap-equirect"), scaling_steps=10,

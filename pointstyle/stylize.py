@@ -18,6 +18,7 @@ import math
 import time
 import warnings
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Any, Optional, Sequence, Union
 
 import numpy as np
@@ -47,12 +48,22 @@ class StyleConfig:
     """L-BFGS iterations per step."""
     lr: Optional[float] = None
     """Learning rate; default 1.0 for L-BFGS, 0.05 for Adam."""
-    network: str = "patch"
-    """Registered network name (see ``pointstyle.networks.available()``)."""
-    weights: str = "random"
-    """``"random"``: the architecture with a deterministic seeded initialisation (untrained);
-    ``"trained"``: the weights shipped in ``networks/weights/`` (``local`` and ``pointnet-mw``,
-    made by ``pointstyle networks train``; their sha256 is checked on loading)."""
+    network: str = "local"
+    """Registered network name (see ``pointstyle.networks.available()``). The default is the
+    tangent-frame ``local`` network with the weights the library trained
+    (``networks/weights/local.json``); ``"patch"`` is the same stencil pyramid with no weights."""
+    weights: Optional[str] = None
+    """``None``: the trained weights for a network that has them (``local``, ``pointnet-mw``),
+    none for ``patch``; ``"trained"``: the weights of ``weights_dir`` or those shipped in
+    ``networks/weights/`` (sha256 checked on loading); ``"random"``: the same architecture with
+    a deterministic seeded initialisation (untrained, for ablations)."""
+    weights_dir: Optional[str] = None
+    """Folder of trained weights (``<network>.pt`` and its card ``<network>.json``, e.g. from
+    ``pointstyle networks train NAME --out DIR``); default the package's own."""
+    network_options: Optional[dict] = None
+    """Architecture arguments of the network (e.g. ``{"channels": [8, 16, 16, 32, 32]}`` for a
+    narrower ``local`` network with random weights); with trained weights they must agree with
+    the card."""
     network_seed: int = 0
     """Seed of the network's random initialisation."""
     layers: Optional[Sequence[str]] = None
@@ -115,6 +126,13 @@ class StyleConfig:
             raise ValueError(f"optimizer must be 'lbfgs' or 'adam', got {self.optimizer!r}")
         if self.network not in networks.available():
             raise ValueError(f"network must be one of {networks.available()}, got {self.network!r}")
+        if self.weights not in (None, "random", "trained"):
+            raise ValueError(f"weights must be None, 'random' or 'trained', got {self.weights!r}")
+        if self.network_options is not None and not isinstance(self.network_options, dict):
+            raise ValueError(f"network_options must be a dict of architecture arguments, got "
+                             f"{type(self.network_options).__name__}")
+        if self.weights_dir is not None and not Path(self.weights_dir).is_dir():
+            raise ValueError(f"weights_dir: {self.weights_dir!r} is not a folder")
         if self.style_loss not in LOSSES:
             raise ValueError(f"style_loss must be one of {LOSSES}, got {self.style_loss!r}")
         if not (self.style_scale > 0 and math.isfinite(self.style_scale)):
@@ -141,6 +159,14 @@ class StyleConfig:
             raise ValueError(f"patience must be at least 1, got {self.patience}")
         if self.max_style_points < 16:
             raise ValueError(f"max_style_points must be at least 16, got {self.max_style_points}")
+
+    def resolved_weights(self) -> str:
+        """``weights``, with ``None`` read as ``"trained"`` for a network that has weights."""
+        from . import networks
+
+        if self.weights is not None:
+            return self.weights
+        return "trained" if self.network in networks.trainable() else "random"
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -382,7 +408,8 @@ def stylize(
     content_c = as_cloud(content, "content")
     style_c = as_cloud(style, "style")
     torch.manual_seed(cfg.seed)
-    net = networks.load(cfg.network, weights=cfg.weights, seed=cfg.network_seed).to(dtype)
+    net = networks.load(cfg.network, weights=cfg.resolved_weights(), seed=cfg.network_seed,
+                        weights_dir=cfg.weights_dir, **(cfg.network_options or {})).to(dtype)
     k = getattr(net, "k", 16)
     if len(content_c) < max(k, 3):
         raise ValueError(f"content has {len(content_c)} point(s); the {cfg.network!r} network needs at least "
@@ -562,6 +589,8 @@ def stylize(
         "network": cfg.network,
         "network_init": net.init,
         "network_config": getattr(net, "config", {}),
+        "weights_sha256": (networks.card(cfg.network, weights_dir=cfg.weights_dir).get("sha256")
+                           if net.init == "trained" else None),
         "layers": layers,
         "content_layer": content_layer,
         "optimizer_resets": resets,

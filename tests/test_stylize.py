@@ -56,7 +56,10 @@ def test_result_records_its_config(default_run):
     d = cfg.to_dict()
     assert set(d) == {f.name for f in fields(StyleConfig)}
     assert default_run.info["network"] == cfg.network
-    assert default_run.info["network_init"] in ("random", "none")
+    # the default network is the trained local one, named by its weights' hash
+    assert cfg.network == "local" and cfg.weights is None and cfg.resolved_weights() == "trained"
+    assert default_run.info["network_init"] == "trained"
+    assert default_run.info["weights_sha256"] == networks.card("local")["sha256"]
     assert default_run.info["free_colour_variables"] > 0
     assert default_run.steps == len(default_run.history)
 
@@ -226,13 +229,34 @@ def test_bad_run_settings_raise_naming_the_field(field, value, sphere, style_ima
                 **{field: value})
 
 
+def test_weights_default_per_network():
+    assert StyleConfig(network="patch").resolved_weights() == "random"  # nothing to train: recorded "none"
+    assert StyleConfig(network="pointnet-mw").resolved_weights() == "trained"
+    assert StyleConfig(weights="random").resolved_weights() == "random"
+    with pytest.raises(ValueError, match="weights must be"):
+        StyleConfig(weights="pretrained").validate()
+
+
+def test_network_options_reach_the_architecture(sphere, style_image):
+    res = stylize(sphere, style_image, steps=1, progress=False, weights="random",
+                  network_options={"channels": [4, 8, 8]})
+    assert res.info["network_config"]["channels"] == [4, 8, 8] and res.info["network_init"] == "random"
+    assert res.config.to_dict()["network_options"] == {"channels": [4, 8, 8]}
+    with pytest.raises(ValueError, match="network_options"):
+        stylize(sphere, style_image, steps=1, progress=False, network_options=[4, 8])
+    with pytest.raises(ValueError, match=r"trained weights were made with channels"):  # the card disagrees
+        stylize(sphere, style_image, steps=1, progress=False, network_options={"channels": [4, 8, 8]})
+
+
 def test_missing_trained_weights_are_refused(sphere, style_image, monkeypatch, tmp_path):
     monkeypatch.setattr(networks, "_shipped_weights", lambda: tmp_path)  # no weights there
     with pytest.raises(ValueError, match=r"no trained weights shipped for 'local' .*local\.pt not found.*"
                                          r"pointstyle networks train local"):
         stylize(sphere, style_image, steps=1, progress=False, network="local", weights="trained")
+    with pytest.raises(ValueError, match=r"no trained weights shipped for 'local'"):
+        stylize(sphere, style_image, steps=1, progress=False)  # the default network is the trained local one
     with pytest.raises(ValueError, match="'patch' has no weights"):
-        stylize(sphere, style_image, steps=1, progress=False, weights="trained")
+        stylize(sphere, style_image, steps=1, progress=False, network="patch", weights="trained")
 
 
 @pytest.mark.parametrize("field, value", [

@@ -303,6 +303,20 @@ def test_shipped_weights_are_read_through_importlib_resources(trained, monkeypat
     assert result.info["network_init"] == "trained"
 
 
+def test_stylize_reads_weights_dir(trained, sphere, style_image, tmp_path):
+    """stylize(weights_dir=) loads a user's own training run; its sha256 is recorded."""
+    out, _ = trained
+    result = stylize(sphere, style_image, steps=1, progress=False, weights_dir=str(out))  # default network: local
+    assert result.info["network"] == "local" and result.info["network_init"] == "trained"
+    assert result.info["weights_sha256"] == networks.card("local", weights_dir=out)["sha256"]
+    assert result.info["network_config"]["channels"] == list(networks.card("local", weights_dir=out)
+                                                            ["architecture"]["kwargs"]["channels"])
+    with pytest.raises(ValueError, match="weights_dir"):
+        stylize(sphere, style_image, steps=1, progress=False, weights_dir=str(tmp_path / "nowhere"))
+    with pytest.raises(ValueError, match="no trained weights shipped for 'pointnet-mw'"):
+        stylize(sphere, style_image, steps=1, progress=False, network="pointnet-mw", weights_dir=str(out))
+
+
 def test_missing_shipped_weights(no_shipped_weights):
     with pytest.raises(ValueError, match=r"no trained weights shipped for 'local'.*local\.pt"):
         networks.load("local", weights="trained")
