@@ -37,8 +37,8 @@ from common import RESULTS, machine, write_json  # noqa: E402
 from pointstyle.bench import METHODS  # noqa: E402
 
 # the bench suite's methods, plus the equirect route with its image optimisation started from noise
-RUNS = {name: METHODS[name] for name in ("pointstyle", "pointstyle-offsets", "reinhard", "psnet", "mazeika-xyz",
-                                         "mazeika-rgb", "unwrap-equirect")}
+RUNS = {name: METHODS[name] for name in ("pointstyle", "pointstyle-offsets", "pointstyle-offsets-local", "reinhard",
+                                         "psnet", "mazeika-xyz", "mazeika-rgb", "unwrap-equirect")}
 RUNS["unwrap-equirect-noise"] = {"method": "unwrap-equirect", "method_options": {"init": "noise"}}
 RUNS["unwrap-tsne"] = METHODS["unwrap-tsne"]
 

@@ -83,7 +83,8 @@ def chart(summary: dict[str, dict[str, float]], refs: dict[str, dict[str, float]
         ax.set_title(title, fontsize=10)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.suptitle("pointstyle: quality against the size of the local network (trained 20 min each)", fontsize=11)
+    fig.suptitle("pointstyle: quality against the size of the local network (each trained 20 min; "
+                 "stylize at 1 torch thread)", fontsize=11)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -95,7 +96,16 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=150)
     ap.add_argument("--seeds", type=int, nargs="+", default=[0])
     ap.add_argument("--root", default=str(RESULTS / "network_size"), help="folder holding local-c8/ ... local-c32/")
+    ap.add_argument("--replot", action="store_true", help="only redraw the chart from network_size.json")
     args = ap.parse_args()
+    if args.replot:
+        import json
+
+        rec = json.loads((RESULTS / "network_size.json").read_text())
+        summ = rec["summary"]
+        chart({k: v for k, v in summ.items() if v["size"] in SIZES}, {k: summ[k] for k in ("patch", "reinhard")},
+              RESULTS / "network_size.png", rec["chosen"])
+        return
     import pointstyle as ps
     from pointstyle import networks
     from pointstyle.bench import pairs

@@ -93,8 +93,8 @@ def main() -> None:
     methods = {
         "mazeika": lambda w: mazeika_transfer(content, style, layer=args.layer, loss=args.loss, init=args.init,
                                               style_weight=w, content_weight=1.0, steps=args.steps),
-        "pointstyle-offsets": lambda w: ps.stylize(content, style, offsets=True, style_weight=w, content_weight=1.0,
-                                                   steps=args.steps, progress=False),
+        "pointstyle-offsets": lambda w: ps.stylize(content, style, offsets=True, network="patch", style_weight=w,
+                                                   content_weight=1.0, steps=args.steps, progress=False),
     }
     record: dict = {
         "experiment": "mix-in (Mazeika & Whitehead 2018): style weight swept over powers of two, content weight 1",
@@ -125,7 +125,7 @@ def main() -> None:
             print(f"{name:20s} w=2^{k:<3d} chamfer/diag {d['chamfer_rel']:.4f}  hausdorff/diag {d['hausdorff_rel']:.4f}"
                   f"  ({res.steps - 1} steps, {wall:.1f} s, {res.stop_reason})", flush=True)
         caption = (f"{name}: " + (f"pointnet-mw {args.layer}, {args.loss} loss, positions optimised, init {args.init}"
-                                  if name == "mazeika" else "stylize(offsets=True), trained local network")
+                                  if name == "mazeika" else "stylize(offsets=True), patch network")
                    + f"; {args.steps} steps; label: style weight, Chamfer/diagonal to the content")
         blocks.append(sheet(columns, size=220, caption=caption))
     out = Path(args.out)

@@ -128,7 +128,10 @@ class LocalNet(TapNetwork):
     point of its output level: ``(N_l, C_l)``.
 
     Args:
-        channels: output channels per layer.
+        channels: output channels per layer. The default width is the smallest that
+            held transfer quality when trained (``benchmarks/bm_network_size.py``: 101k
+            parameters; twice as wide, 401k, did no better; half as wide lost 23 %
+            of texture quality).
         k: neighbours per output point.
         sigma: kernel hat width and ring step (in units of the input level's spacing).
         rings: kernel rings.
@@ -139,7 +142,7 @@ class LocalNet(TapNetwork):
 
     def __init__(
         self,
-        channels: Sequence[int] = (32, 64, 64, 128, 128),
+        channels: Sequence[int] = (16, 32, 32, 64, 64),
         *,
         k: int = 16,
         sigma: float = 0.8,

@@ -57,7 +57,10 @@ METHODS: dict[str, dict[str, Any]] = {
     "pointstyle-gram": {"style_loss": "gram", "palette_weight": 1.0},
     "pointstyle-patch": {"network": "patch"},
     "pointstyle-local-random": {"network": "local", "weights": "random"},
-    "pointstyle-offsets": {"offsets": True},
+    # with free offsets the weight-free pyramid converges faster than the trained network, whose
+    # features also answer to the geometry (README, "Networks the library trains")
+    "pointstyle-offsets": {"offsets": True, "network": "patch"},
+    "pointstyle-offsets-local": {"offsets": True},
     "reinhard": {"method": "reinhard"},
     "psnet": {"method": "psnet"},
     "mazeika-xyz": {"method": "mazeika", "method_options": {"layer": "conv3", "loss": "gram",

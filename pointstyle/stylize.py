@@ -2,8 +2,10 @@
 
 ``stylize(content, style, config)`` optimises the content's colours (a
 multi-resolution colour field, kept in [0, 1] by a penalty) and, with ``offsets=True``, per-point
-offsets, so that the features of a point network at selected taps match the
-style's (Gram matrices) while the content's own features are kept at one tap.
+offsets, so that the distributions of a point network's features at selected
+taps (by default the library's trained ``local`` network; sliced Wasserstein,
+Gram or nearest-neighbour losses) match the style's, optionally keeping the
+content's own features at one tap.
 
 Both clouds are first brought to a common scale: each to unit bounding-box
 diagonal, the style then multiplied by ``style_scale``; the style is resampled
@@ -99,7 +101,9 @@ class StyleConfig:
     """Levels of the colour field with free variables (level ``l``: one RGB node per voxel of
     ``spacing * 2**l``; 0 is one per point). Dropping 0 forbids per-point speckle."""
     offsets: bool = False
-    """Also optimise a per-point offset (geometry style)."""
+    """Also optimise a per-point offset (geometry style). Use it with ``network="patch"``: the
+    trained network's features also answer to the geometry, and with free offsets it converged
+    more slowly (``benchmarks/results/baselines_offsets_local.md``)."""
     offset_smooth_weight: float = 10.0
     """Weight of the offset smoothness term (offsets minus their neighbours' mean, in units of the spacing)."""
     offset_limit: float = 0.05
