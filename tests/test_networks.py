@@ -313,3 +313,27 @@ def test_shipped_local_weights_match_their_card_and_beat_chance(sphere):
     res = stylize(sphere, np.zeros((16, 16, 3), np.uint8) + 100, steps=2, progress=False, network="local",
                   weights="trained")
     assert res.info["network_init"] == "trained"
+
+
+@pytest.mark.skipif(not (SHIPPED / "local.pt").exists(), reason="no shipped local weights")
+def test_random_ablation_has_the_shipped_architecture():
+    """weights="random" must give the same architecture as the shipped trained default (the size study's pick)."""
+    card = networks.card("local")
+    trained = networks.load("local", weights="trained")
+    random = networks.load("local", weights="random")
+    assert list(random.channels) == card["architecture"]["kwargs"]["channels"] == list(trained.channels)
+    assert sum(p.numel() for p in random.parameters()) == card["parameters"]
+    assert set(card["flops_per_point"]["per_tap"]) == set(trained.taps)
+
+
+@pytest.mark.skipif(not (SHIPPED / "pointnet-mw.pt").exists(), reason="no shipped pointnet-mw weights")
+def test_shipped_pointnet_weights_match_their_card():
+    import hashlib
+
+    card = networks.card("pointnet-mw")
+    blob = (SHIPPED / "pointnet-mw.pt").read_bytes()
+    assert hashlib.sha256(blob).hexdigest() == card["sha256"] and len(blob) <= 5_000_000
+    net = networks.load("pointnet-mw", weights="trained")
+    assert net.init == "trained" and sum(p.numel() for p in net.parameters()) == card["parameters"]
+    for task, acc in card["heldout_accuracy"].items():
+        assert acc > card["chance"]["majority"][task], (task, acc)
