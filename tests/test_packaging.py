@@ -67,6 +67,13 @@ def test_demo_data_shipped(names):
     assert "pointstyle/data/demo_style.png" in names
 
 
+def test_trained_weights_shipped(names):
+    """The default network's trained weights (and pointnet-mw's) travel inside the wheel, cards and heads too."""
+    for net in ("local", "pointnet-mw"):
+        for suffix in (".pt", ".heads.pt", ".json"):
+            assert f"pointstyle/networks/weights/{net}{suffix}" in names
+
+
 def test_every_source_module_is_shipped(names):
     """Every module of every package folder (one with ``__init__.py``) under pointstyle/ is in the wheel."""
     missing = []
