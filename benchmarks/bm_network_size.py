@@ -53,7 +53,8 @@ def choose(summary: dict[str, dict[str, float]]) -> str:
     return trained[min(ok, key=lambda s: trained[s]["parameters"])]["size"]
 
 
-def chart(summary: dict[str, dict[str, float]], refs: dict[str, dict[str, float]], path: Path, chosen: str) -> None:
+def chart(summary: dict[str, dict[str, float]], refs: dict[str, dict[str, float]], path: Path, chosen: str,
+          note: str = "") -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -83,11 +84,17 @@ def chart(summary: dict[str, dict[str, float]], refs: dict[str, dict[str, float]
         ax.set_title(title, fontsize=10)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.suptitle("pointstyle: quality against the size of the local network (each trained 20 min; "
-                 "stylize at 1 torch thread)", fontsize=11)
+    fig.suptitle("pointstyle: quality against the size of the local network (each trained 20 min"
+                 + (f"; {note}" if note else "") + ")", fontsize=11)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _note(pairs: list, seeds: list) -> str:
+    import torch
+
+    return f"{len(pairs)} pairs x {len(seeds)} seed(s); {torch.get_num_threads()} torch thread(s)"
 
 
 def main() -> None:
@@ -104,7 +111,7 @@ def main() -> None:
         rec = json.loads((RESULTS / "network_size.json").read_text())
         summ = rec["summary"]
         chart({k: v for k, v in summ.items() if v["size"] in SIZES}, {k: summ[k] for k in ("patch", "reinhard")},
-              RESULTS / "network_size.png", rec["chosen"])
+              RESULTS / "network_size.png", rec["chosen"], _note(rec["pairs"], rec["seeds"]))
         return
     import pointstyle as ps
     from pointstyle import networks
@@ -163,7 +170,7 @@ def main() -> None:
     sized = {k: v for k, v in summary.items() if v["size"] in cards}
     chosen = choose(sized)
     refs = {"patch": summary["patch"], "reinhard": summary["reinhard"]}
-    chart(sized, refs, RESULTS / "network_size.png", chosen)
+    chart(sized, refs, RESULTS / "network_size.png", chosen, _note(args.pairs, args.seeds))
     write_json("network_size.json", {
         "machine": machine(), "steps": args.steps, "seeds": args.seeds, "pairs": args.pairs,
         "rule": f"smallest trained size with mean texture ratio <= {TEXTURE_TOLERANCE} x best and mean pattern "

@@ -130,7 +130,7 @@ class LocalNet(TapNetwork):
     Args:
         channels: output channels per layer. The default width is the smallest that
             held transfer quality when trained (``benchmarks/bm_network_size.py``: 101k
-            parameters; twice as wide, 401k, did no better; half as wide lost 23 %
+            parameters; twice as wide, 401k, did no better; half as wide lost 21 %
             of texture quality).
         k: neighbours per output point.
         sigma: kernel hat width and ring step (in units of the input level's spacing).
