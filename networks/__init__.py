@@ -156,7 +156,8 @@ def load(name: str, *, weights: str = "random", seed: int = 0,
             they must agree with the card.
 
     Returns:
-        The network; ``net.init`` is ``"random"``, ``"trained"`` or ``"none"`` (no weights).
+        The network; ``net.init`` is ``"random"``, ``"trained"`` or ``"none"`` (no weights), and
+        ``net.weights_sha256`` the hash of the trained weights it holds (``None`` otherwise).
 
     Raises:
         ValueError: unknown name or weights; trained weights missing, corrupt or
@@ -170,6 +171,7 @@ def load(name: str, *, weights: str = "random", seed: int = 0,
         net = _REGISTRY[name](seed=seed, **kwargs)
         # a weight-free network (patch) has nothing to initialise
         net.init = "random" if any(p.numel() for p in net.parameters()) else "none"
+        net.weights_sha256 = None
     else:
         state = read_weights(name, weights_dir=weights_dir)  # checks the file and its hash first
         info = card(name, weights_dir=weights_dir)
@@ -188,6 +190,7 @@ def load(name: str, *, weights: str = "random", seed: int = 0,
         except RuntimeError as exc:
             raise ValueError(f"{name}.pt does not fit the architecture of its card ({exc})") from None
         net.init = "trained"
+        net.weights_sha256 = info.get("sha256")  # checked against the file by read_weights
     net.eval()
     for p in net.parameters():
         p.requires_grad_(False)

@@ -63,8 +63,10 @@ def probe_accuracy(x: np.ndarray, y: np.ndarray, train_idx: np.ndarray, test_idx
     y_tr = y[train_idx]
     if len(np.unique(y_tr)) < 2:
         return float(np.mean(y[test_idx] == y_tr[0]))
-    folds = int(min(3, np.bincount(y_tr).max()))
-    if folds >= 2 and np.bincount(y_tr)[np.bincount(y_tr) > 0].min() >= folds:
+    counts = np.bincount(y_tr)
+    counts = counts[counts > 0]
+    folds = min(3, int(counts.max()))
+    if 2 <= folds <= counts.min():
         clf = LogisticRegressionCV(Cs=[0.001, 0.01, 0.1, 1.0, 10.0], cv=folds, max_iter=2000)
     else:  # too few samples per class to cross-validate
         clf = LogisticRegression(max_iter=2000)

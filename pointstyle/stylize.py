@@ -593,8 +593,7 @@ def stylize(
         "network": cfg.network,
         "network_init": net.init,
         "network_config": getattr(net, "config", {}),
-        "weights_sha256": (networks.card(cfg.network, weights_dir=cfg.weights_dir).get("sha256")
-                           if net.init == "trained" else None),
+        "weights_sha256": net.weights_sha256,
         "layers": layers,
         "content_layer": content_layer,
         "optimizer_resets": resets,
