@@ -1,0 +1,56 @@
+"""pointstyle's own exceptions.
+
+Every error the library raises on purpose is a :class:`PointstyleError`, and
+each subclass also subclasses the built-in it replaces, so ``except ValueError``
+keeps working::
+
+    try:
+        ps.stylize(content, style, steps=0)
+    except ps.errors.ConfigError as exc:   # also a ValueError
+        print(exc)
+
+The CLI prints a one-line message for these; anything else is a bug and is
+reported with its traceback.
+"""
+
+from __future__ import annotations
+
+__all__ = ["PointstyleError", "InputError", "ConfigError", "FileFormatError", "InputFileNotFoundError", "OutputError",
+           "OutputExistsError", "NonFiniteError", "MissingDependencyError"]
+
+
+class PointstyleError(Exception):
+    """Base of every error raised on purpose by pointstyle."""
+
+
+class InputError(PointstyleError, ValueError):
+    """An input (cloud, image, array, argument value) is not usable: its message names it."""
+
+
+class ConfigError(InputError):
+    """A :class:`~pointstyle.StyleConfig` field (or a CLI option) has a value it cannot take."""
+
+
+class FileFormatError(InputError):
+    """A file exists but cannot be read as what it claims to be (the message names the file)."""
+
+
+class InputFileNotFoundError(InputError, FileNotFoundError):
+    """An input file (or folder) named by the caller does not exist."""
+
+
+class OutputError(PointstyleError, OSError):
+    """An output cannot be written where asked (folder missing, not writable, not a folder, bad extension).
+    Raised before any work starts wherever that can be known."""
+
+
+class OutputExistsError(OutputError, FileExistsError):
+    """An output exists already and overwriting was not asked for (``force=True`` / ``--force``)."""
+
+
+class NonFiniteError(PointstyleError, ArithmeticError):
+    """A value that must be finite is not (NaN or infinity in an input or a loss)."""
+
+
+class MissingDependencyError(PointstyleError, ImportError):
+    """An optional dependency needed by the chosen method is not installed (the message says what to install)."""
