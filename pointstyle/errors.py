@@ -15,8 +15,9 @@ reported with its traceback.
 
 from __future__ import annotations
 
-__all__ = ["PointstyleError", "InputError", "ConfigError", "FileFormatError", "InputFileNotFoundError", "OutputError",
-           "OutputExistsError", "NonFiniteError", "MissingDependencyError"]
+__all__ = ["PointstyleError", "InputError", "InputTypeError", "ConfigError", "FileFormatError",
+           "InputFileNotFoundError", "OutputError", "OutputExistsError", "OutputFolderNotFoundError", "OutputFormatError",
+           "NonFiniteError", "NonFiniteInputError", "MissingDependencyError"]
 
 
 class PointstyleError(Exception):
@@ -25,6 +26,10 @@ class PointstyleError(Exception):
 
 class InputError(PointstyleError, ValueError):
     """An input (cloud, image, array, argument value) is not usable: its message names it."""
+
+
+class InputTypeError(InputError, TypeError):
+    """An input has the wrong kind (not an array, not a cloud, not a path): also a ``TypeError``."""
 
 
 class ConfigError(InputError):
@@ -48,8 +53,22 @@ class OutputExistsError(OutputError, FileExistsError):
     """An output exists already and overwriting was not asked for (``force=True`` / ``--force``)."""
 
 
+class OutputFolderNotFoundError(OutputError, FileNotFoundError):
+    """The folder an output should go to does not exist (also a ``FileNotFoundError``)."""
+
+
+class OutputFormatError(OutputError, ValueError):
+    """An output's extension names a format that cannot be written there (also a ``ValueError``,
+    as before the checks moved up front)."""
+
+
 class NonFiniteError(PointstyleError, ArithmeticError):
     """A value that must be finite is not (NaN or infinity in an input or a loss)."""
+
+
+class NonFiniteInputError(InputError, NonFiniteError):
+    """An input (coordinates, normals, colours, an image) holds NaN or infinity. Both an
+    :class:`InputError` (so a ``ValueError``, as before) and a :class:`NonFiniteError`."""
 
 
 class MissingDependencyError(PointstyleError, ImportError):
