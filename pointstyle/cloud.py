@@ -6,6 +6,18 @@ validated on construction, so everything downstream may assume a well-formed
 cloud. It converts from numpy / torch arrays, ``open3d.geometry.PointCloud``,
 ``trimesh.PointCloud`` and ``trimesh.Trimesh`` (surface sampled, with vertex or
 texture colours), and back to open3d and trimesh.
+
+Coordinates far from the origin: the ``from_*`` constructors (and
+:func:`pointstyle.load`) keep float32 unless float32 would move a point by more
+than 1e-6 of the cloud's bounding-box diagonal (see :func:`precise_dtype`): a
+unit sphere offset by 1e6 or 1e9 stays float64, so it is neither moved nor
+collapsed to one point. Normals are estimated on a centred float64 copy.
+
+Errors are :mod:`pointstyle.errors` classes that also subclass the built-in
+they replace: :class:`~pointstyle.errors.InputError` (``ValueError``),
+:class:`~pointstyle.errors.InputTypeError` (``TypeError``) and
+:class:`~pointstyle.errors.NonFiniteInputError` (``ValueError`` and
+``ArithmeticError``) for NaN or infinite values.
 """
 
 from __future__ import annotations
@@ -17,7 +29,33 @@ from typing import Any, Optional
 import numpy as np
 import torch
 
-__all__ = ["PointCloud"]
+from .errors import InputError, InputTypeError, NonFiniteInputError
+
+__all__ = ["PointCloud", "precise_dtype"]
+
+#: float32 is kept while its rounding moves no coordinate by more than this fraction of the diagonal
+_F32_TOLERANCE = 1e-6
+
+
+def precise_dtype(xyz: Any) -> torch.dtype:
+    """``torch.float32``, or ``torch.float64`` where float32 would move a point of ``xyz``
+    by more than 1e-6 of the cloud's bounding-box diagonal (a cloud far from the origin
+    relative to its size, such as survey coordinates). Float32 input stays float32."""
+    if isinstance(xyz, torch.Tensor):
+        if xyz.dtype != torch.float64:
+            return torch.float32
+        x = xyz.detach().cpu().numpy()
+    else:
+        x = np.asarray(xyz)
+        if x.dtype != np.float64:
+            return torch.float32
+    if x.ndim != 2 or len(x) == 0 or not np.isfinite(x).all():
+        return torch.float32  # validation will say what is wrong
+    diagonal = float(np.linalg.norm(x.max(0) - x.min(0)))
+    error = float(np.abs(x.astype(np.float32).astype(np.float64) - x).max())
+    if error == 0.0:
+        return torch.float32
+    return torch.float64 if error > _F32_TOLERANCE * diagonal else torch.float32
 
 
 def _as_tensor(name: str, value: Any, dtype: Optional[torch.dtype], device: Any) -> torch.Tensor:
@@ -27,9 +65,11 @@ def _as_tensor(name: str, value: Any, dtype: Optional[torch.dtype], device: Any)
         try:
             arr = np.asarray(value)
         except Exception as exc:  # pragma: no cover - numpy raises many kinds
-            raise TypeError(f"{name} must be an array-like of numbers, got {type(value).__name__}") from exc
+            raise InputTypeError(f"{name} must be an array-like of numbers, got {type(value).__name__}") from exc
         if arr.dtype == object or not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool):
-            raise TypeError(f"{name} must be a numeric array, got dtype {arr.dtype}")
+            raise InputTypeError(f"{name} must be a numeric array, got dtype {arr.dtype}")
+        if np.iscomplexobj(arr):
+            raise InputTypeError(f"{name} must be a real array, got dtype {arr.dtype}")
         t = torch.from_numpy(np.ascontiguousarray(arr))
     if not t.is_floating_point():
         t = t.to(torch.get_default_dtype() if dtype is None else dtype)
@@ -42,9 +82,9 @@ def _as_tensor(name: str, value: Any, dtype: Optional[torch.dtype], device: Any)
 
 def _check_shape(name: str, t: torch.Tensor, n: Optional[int]) -> None:
     if t.dim() != 2 or t.shape[1] != 3:
-        raise ValueError(f"{name} must have shape (N, 3), got {tuple(t.shape)}")
+        raise InputError(f"{name} must have shape (N, 3), got {tuple(t.shape)}")
     if n is not None and t.shape[0] != n:
-        raise ValueError(f"{name} must have shape ({n}, 3) to match xyz, got {tuple(t.shape)}")
+        raise InputError(f"{name} must have shape ({n}, 3) to match xyz, got {tuple(t.shape)}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -69,26 +109,26 @@ class PointCloud:
         for name in ("xyz", "normals", "rgb"):
             t = getattr(self, name)
             if not isinstance(t, torch.Tensor) or not t.is_floating_point():
-                raise TypeError(f"{name} must be a float tensor, got {type(t).__name__}"
+                raise InputTypeError(f"{name} must be a float tensor, got {type(t).__name__}"
                                 + (f" of dtype {t.dtype}" if isinstance(t, torch.Tensor) else ""))
         _check_shape("xyz", self.xyz, None)
         n = self.xyz.shape[0]
         if n == 0:
-            raise ValueError("xyz is empty: a point cloud needs at least one point")
+            raise InputError("xyz is empty: a point cloud needs at least one point")
         _check_shape("normals", self.normals, n)
         _check_shape("rgb", self.rgb, n)
         for name in ("normals", "rgb"):
             t = getattr(self, name)
             if t.dtype != self.xyz.dtype or t.device != self.xyz.device:
-                raise ValueError(f"{name} must have the dtype and device of xyz ({self.xyz.dtype}, "
+                raise InputError(f"{name} must have the dtype and device of xyz ({self.xyz.dtype}, "
                                  f"{self.xyz.device}), got ({t.dtype}, {t.device})")
         for name in ("xyz", "normals", "rgb"):
             t = getattr(self, name)
             if not torch.isfinite(t).all():
                 bad = int((~torch.isfinite(t)).any(dim=1).sum())
-                raise ValueError(f"{name} has {bad} point(s) with NaN or infinite values")
+                raise NonFiniteInputError(f"{name} has {bad} point(s) with NaN or infinite values")
         if self.rgb.min() < 0 or self.rgb.max() > 1:
-            raise ValueError(f"rgb must lie in [0, 1], got range [{float(self.rgb.min()):.4g}, "
+            raise InputError(f"rgb must lie in [0, 1], got range [{float(self.rgb.min()):.4g}, "
                              f"{float(self.rgb.max()):.4g}] (use PointCloud.create to scale 0-255 colours)")
 
     # ------------------------------------------------------------------ construction
@@ -125,14 +165,14 @@ class PointCloud:
         if dtype is None:
             dtype = torch.get_default_dtype()
         if not dtype.is_floating_point:
-            raise TypeError(f"dtype must be a floating point dtype, got {dtype}")
+            raise InputTypeError(f"dtype must be a floating point dtype, got {dtype}")
         x = _as_tensor("xyz", xyz, dtype, device)
         _check_shape("xyz", x, None)
         if x.shape[0] == 0:
-            raise ValueError("xyz is empty: a point cloud needs at least one point")
+            raise InputError("xyz is empty: a point cloud needs at least one point")
         if not torch.isfinite(x).all():
             bad = int((~torch.isfinite(x)).any(dim=1).sum())
-            raise ValueError(f"xyz has {bad} point(s) with NaN or infinite coordinates")
+            raise NonFiniteInputError(f"xyz has {bad} point(s) with NaN or infinite coordinates")
         device = x.device
         if rgb is None:
             c = torch.full_like(x, 0.5)
@@ -146,14 +186,21 @@ class PointCloud:
         if normals is None:
             from .geometry import estimate_normals
 
-            nrm = torch.from_numpy(estimate_normals(x.detach().cpu().numpy())).to(dtype=dtype, device=device)
+            if x.shape[0] < 3:
+                raise InputError(f"xyz has {x.shape[0]} point(s): normals cannot be estimated from fewer than 3 "
+                                 "(pass normals)")
+            # centred in float64 first: open3d's PCA sums squares, which far from the origin
+            # (offset 1e6 and more) cancels catastrophically and gives wrong normals
+            x64 = (xyz.detach().cpu().double().numpy() if isinstance(xyz, torch.Tensor)
+                   else np.asarray(xyz, dtype=np.float64))
+            nrm = torch.from_numpy(estimate_normals(x64 - x64.mean(0))).to(dtype=dtype, device=device)
         else:
             nrm = _as_tensor("normals", normals, dtype, device)
             _check_shape("normals", nrm, x.shape[0])
             if torch.isfinite(nrm).all():
                 length = nrm.norm(dim=1, keepdim=True)
                 if (length < 1e-12).any():
-                    raise ValueError(f"normals has {int((length < 1e-12).sum())} zero-length vector(s)")
+                    raise InputError(f"normals has {int((length < 1e-12).sum())} zero-length vector(s)")
                 nrm = nrm / length
         return cls(x, nrm, c)
 
@@ -163,7 +210,7 @@ class PointCloud:
         xyz = np.asarray(pcd.points)
         normals = np.asarray(pcd.normals) if pcd.has_normals() else None
         rgb = np.asarray(pcd.colors) if pcd.has_colors() else None
-        return cls.create(xyz, normals, rgb, dtype=dtype or torch.float32)
+        return cls.create(xyz, normals, rgb, dtype=dtype or precise_dtype(xyz))
 
     @classmethod
     def from_trimesh(
@@ -183,21 +230,22 @@ class PointCloud:
         """
         import trimesh
 
-        dtype = dtype or torch.float32
         if isinstance(geom, trimesh.PointCloud):
             xyz = np.asarray(geom.vertices)
+            dtype = dtype or precise_dtype(xyz)
             rgb = None
             colors = getattr(geom, "colors", None)
             if colors is not None and len(colors) == len(xyz):
                 rgb = np.asarray(colors)[:, :3].astype(np.float64) / 255.0
             return cls.create(xyz, None, rgb, dtype=dtype)
         if not isinstance(geom, trimesh.Trimesh):
-            raise TypeError(f"geom must be a trimesh.Trimesh or trimesh.PointCloud, got {type(geom).__name__}")
+            raise InputTypeError(f"geom must be a trimesh.Trimesh or trimesh.PointCloud, got {type(geom).__name__}")
         if len(geom.faces) == 0:
-            raise ValueError("mesh has no faces to sample")
+            raise InputError("mesh has no faces to sample")
         n = 10000 if points is None else int(points)
         if n < 1:
-            raise ValueError(f"points must be a positive integer, got {points}")
+            raise InputError(f"points must be a positive integer, got {points}")
+        dtype = dtype or precise_dtype(np.asarray(geom.vertices, dtype=np.float64))
         xyz, face_idx = trimesh.sample.sample_surface(geom, n, seed=seed)
         normals = np.asarray(geom.face_normals)[face_idx]
         rgb = _mesh_colours(geom, xyz, face_idx)

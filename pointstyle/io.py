@@ -5,45 +5,117 @@ meshes (obj / off / stl / glb / gltf, and ply files with faces) through trimesh,
 sampled to ``points``, and images (png / jpg / jpeg / bmp / tif) as a flat
 coloured cloud: one point per pixel on the z = 0 plane, normal +z, x to the
 right, y up. ``save`` writes PLY (or PCD) with normals and colours atomically.
+
+What is read, exactly:
+
+- **PLY colours** are read by the type the header declares: ``uchar`` as 0-255,
+  ``ushort`` as 0-65535, ``float``/``double`` as 0-1, or as 0-255 when some value
+  exceeds 1 (open3d alone divides every colour property by 255, which reads
+  0-1 float colours almost black).
+- **Images**: 8-bit modes as 0-255; 16-bit greyscale (``I;16``, and 32-bit ``I``,
+  read as 16-bit samples) as 0-65535; float ``F`` as 0-1 (0-255 when some value
+  exceeds 1). 16-bit RGB PNGs are given by pillow at 8 bits per channel (the
+  high byte), which is right to 1/255. Palette images use their palette.
+  **Transparency is composited over white** (the renderer's background), so a
+  transparent backdrop adds white, never the arbitrary colour stored under
+  alpha 0.
+- **Huge images** are reduced by area averaging before they become points: an
+  image of more than ``max_pixels`` pixels (default :data:`MAX_IMAGE_PIXELS`,
+  2**20 = 1024 x 1024) is resized, keeping its aspect ratio, to the largest
+  size with at most that many pixels, with a warning. A style is resampled to
+  the content's spacing and cropped to ``StyleConfig.max_style_points``
+  (120 000) anyway, anti-aliased at a third of that spacing, so about 9 x
+  120 000 pixels is the most that ever reaches the network; the limit keeps a
+  6000 x 6000 photo from becoming 36M points (several GiB in the spacing
+  estimate). Pass ``max_pixels=None`` to keep every pixel.
+- **Coordinates** stay float32 unless float32 would move them by more than
+  1e-6 of the cloud's diagonal (a cloud far from the origin, e.g. survey
+  coordinates offset by 1e6): those are kept in float64.
+- Empty, truncated and garbage files raise :class:`~pointstyle.errors.FileFormatError`
+  naming the file; a file whose points all coincide raises
+  :class:`~pointstyle.errors.InputError`.
 """
 
 from __future__ import annotations
 
+import math
 import os
-import tempfile
+import struct
+import warnings
+import zlib
 from pathlib import Path
-from typing import Optional, Union
+from typing import Any, Optional, Union
 
 import numpy as np
 import torch
 
-from .cloud import PointCloud
+from .cloud import PointCloud, precise_dtype
+from .errors import (FileFormatError, InputError, InputFileNotFoundError, InputTypeError, NonFiniteInputError,
+                     OutputError, PointstyleError)
+from .files import write_with
 
-__all__ = ["load", "save", "image_to_cloud", "CLOUD_EXTS", "MESH_EXTS", "IMAGE_EXTS"]
+__all__ = ["load", "save", "image_to_cloud", "as_cloud", "CLOUD_EXTS", "MESH_EXTS", "IMAGE_EXTS", "SAVE_EXTS",
+           "MAX_IMAGE_PIXELS"]
 
 CLOUD_EXTS = (".pcd", ".xyz", ".xyzn", ".xyzrgb", ".pts")
 MESH_EXTS = (".obj", ".off", ".stl", ".glb", ".gltf")
 IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 SAVE_EXTS = (".ply", ".pcd")
 
+#: Images with more pixels than this are area-averaged down to it by :func:`load` and
+#: :func:`image_to_cloud` (2**20 = 1024 x 1024; see the module docstring for why).
+MAX_IMAGE_PIXELS = 1 << 20
+
 PathLike = Union[str, os.PathLike]
+
+# the dependencies' parsers raise many kinds on malformed files
+_PARSE_ERRORS = (ValueError, OSError, RuntimeError, EOFError, SyntaxError, IndexError, KeyError, struct.error,
+                 zlib.error, UnicodeDecodeError)
+
+
+# ---------------------------------------------------------------------------- PLY header
+_PLY_SIZES = {"char": 1, "uchar": 1, "int8": 1, "uint8": 1, "short": 2, "ushort": 2, "int16": 2, "uint16": 2,
+              "int": 4, "uint": 4, "int32": 4, "uint32": 4, "float": 4, "float32": 4, "double": 8, "float64": 8}
+_PLY_FLOATS = ("float", "float32", "double", "float64")
+_PLY_16BIT = ("ushort", "uint16")
+
+
+def _ply_header(path: Path) -> tuple[str, list[tuple[str, int, list[tuple[str, Optional[str]]]]], bytes]:
+    """``(format, elements, body)`` of a PLY file, elements as ``[(name, count, [(property, type or None
+    for a list property)])]``. Raises :class:`FileFormatError` naming the file."""
+    data = path.read_bytes()
+    if not data:
+        raise FileFormatError(f"{path}: the file is empty (0 bytes)")
+    if not data.startswith(b"ply"):
+        raise FileFormatError(f"{path}: not a PLY file (it does not start with 'ply')")
+    end = data.find(b"end_header")
+    if end < 0:
+        raise FileFormatError(f"{path}: malformed or truncated PLY header (no 'end_header')")
+    nl = data.find(b"\n", end)
+    body = data[nl + 1:] if nl >= 0 else b""
+    fmt = ""
+    elements: list[tuple[str, int, list[tuple[str, Optional[str]]]]] = []
+    for line in data[:end].decode("ascii", errors="replace").splitlines():
+        parts = line.split()
+        if len(parts) >= 2 and parts[0] == "format":
+            fmt = parts[1]
+        elif parts and parts[0] == "element":
+            try:
+                if len(parts) != 3 or int(parts[2]) < 0:
+                    raise ValueError
+                elements.append((parts[1], int(parts[2]), []))
+            except ValueError:
+                raise FileFormatError(f"{path}: malformed PLY header line {line.strip()!r}") from None
+        elif len(parts) >= 3 and parts[0] == "property" and elements:
+            elements[-1][2].append((parts[-1], None if parts[1] == "list" else parts[1]))
+    if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
+        raise FileFormatError(f"{path}: malformed PLY header (format {fmt or 'missing'!r})")
+    return fmt, elements, body
 
 
 def _ply_has_faces(path: Path) -> bool:
-    with open(path, "rb") as fh:
-        head = fh.read(4096)
-    if not head.startswith(b"ply"):
-        raise ValueError(f"{path}: not a PLY file (missing 'ply' magic)")
-    header = head.split(b"end_header")[0].decode("ascii", errors="replace")
-    for line in header.splitlines():
-        parts = line.split()
-        if len(parts) == 3 and parts[0] == "element" and parts[1] == "face":
-            return int(parts[2]) > 0
-    return False
-
-
-_PLY_SIZES = {"char": 1, "uchar": 1, "int8": 1, "uint8": 1, "short": 2, "ushort": 2, "int16": 2, "uint16": 2,
-              "int": 4, "uint": 4, "int32": 4, "uint32": 4, "float": 4, "float32": 4, "double": 8, "float64": 8}
+    _, elements, _ = _ply_header(path)
+    return any(name == "face" and count > 0 for name, count, _ in elements)
 
 
 def _check_ply_body(path: Path) -> None:
@@ -54,153 +126,292 @@ def _check_ply_body(path: Path) -> None:
     body is checked against the header here (binary: its byte size; ascii: its
     row count and the vertex rows' values).
     """
-    data = path.read_bytes()
-    end = data.find(b"end_header")
-    if end < 0:
-        raise ValueError(f"{path}: malformed PLY header (no 'end_header')")
-    nl = data.find(b"\n", end)
-    body = data[nl + 1:] if nl >= 0 else b""
-    fmt = ""
-    elements: list[list] = []  # [name, count, [property sizes or None for a list property]]
-    for line in data[:end].decode("ascii", errors="replace").splitlines():
-        parts = line.split()
-        if len(parts) >= 2 and parts[0] == "format":
-            fmt = parts[1]
-        elif len(parts) == 3 and parts[0] == "element":
-            try:
-                elements.append([parts[1], int(parts[2]), []])
-            except ValueError:
-                raise ValueError(f"{path}: malformed PLY header line {line!r}") from None
-        elif len(parts) >= 3 and parts[0] == "property" and elements:
-            elements[-1][2].append(None if parts[1] == "list" else _PLY_SIZES.get(parts[1], 0))
+    fmt, elements, body = _ply_header(path)
     if fmt == "ascii":
-        rows = body.split(b"\n")
-        rows = [r for r in rows if r.strip()]
+        rows = [r for r in body.split(b"\n") if r.strip()]
         needed = sum(count for _, count, _ in elements)
         if len(rows) < needed:
-            raise ValueError(f"{path}: truncated PLY: the header promises {needed} rows, the file has {len(rows)}")
+            raise FileFormatError(f"{path}: truncated PLY: the header promises {needed} rows, the file has {len(rows)}")
         start = 0
         for name, count, props in elements:
-            if name == "vertex" and None not in props:
+            if name == "vertex" and all(t is not None for _, t in props):
                 try:
                     values = np.array(b" ".join(rows[start:start + count]).split(), dtype=np.float64)
                 except ValueError:
-                    raise ValueError(f"{path}: malformed PLY: a vertex row holds a non-number") from None
+                    raise FileFormatError(f"{path}: malformed PLY: a vertex row holds a non-number") from None
                 if values.size != count * len(props):
-                    raise ValueError(f"{path}: malformed PLY: expected {count} vertex rows of {len(props)} values")
+                    raise FileFormatError(f"{path}: malformed PLY: expected {count} vertex rows of {len(props)} "
+                                          "values")
             start += count
-    elif fmt.startswith("binary"):
-        if any(s is None or s == 0 for _, _, props in elements for s in props):
-            return  # variable-size rows: cannot size the body cheaply
-        needed = sum(count * sum(props) for _, count, props in elements)
+    else:
+        sizes = [_PLY_SIZES.get(t, 0) if t is not None else 0 for _, _, props in elements for _, t in props]
+        if any(s == 0 for s in sizes):
+            return  # list properties or unknown types: variable-size rows, cannot size the body cheaply
+        needed = sum(count * sum(_PLY_SIZES[t] for _, t in props) for _, count, props in elements)  # type: ignore
         if len(body) < needed:
-            raise ValueError(f"{path}: truncated PLY: the header promises {needed} bytes of data, "
-                             f"the file has {len(body)}")
+            raise FileFormatError(f"{path}: truncated PLY: the header promises {needed} bytes of data, "
+                                  f"the file has {len(body)}")
 
 
-def image_to_cloud(image: np.ndarray, *, points: Optional[int] = None) -> PointCloud:
+def _ply_colour_type(path: Path) -> Optional[str]:
+    """The type of the vertex ``red`` property of a PLY file (``None`` if it has no colours)."""
+    _, elements, _ = _ply_header(path)
+    for name, _, props in elements:
+        if name == "vertex":
+            types = dict(props)
+            return types.get("red")
+    return None
+
+
+# ---------------------------------------------------------------------------- images
+def _target_size(w: int, h: int, pixels: float) -> tuple[int, int]:
+    """The largest ``(w', h')`` with about the aspect ratio of ``(w, h)`` and ``w' * h' <= pixels``."""
+    f = math.sqrt(pixels / (w * h))
+    nw, nh = max(1, int(math.floor(w * f))), max(1, int(math.floor(h * f)))
+    return nw, nh
+
+
+def _reduce_warning(what: str, w: int, h: int, nw: int, nh: int, max_pixels: int) -> None:
+    warnings.warn(f"{what}: the image has {w}x{h} = {w * h} pixels, more than max_pixels={max_pixels}; "
+                  f"reduced by area averaging to {nw}x{nh} before it becomes points", stacklevel=4)
+
+
+def _read_image(p: Path, max_pixels: Optional[int]) -> np.ndarray:
+    """An image file as an ``(H, W, 3)`` array: uint8, or float64 in [0, 1] for deeper images."""
+    from PIL import Image
+
+    try:
+        with Image.open(p) as im:
+            im.load()
+            mode = im.mode
+            if mode in ("RGBA", "LA", "PA", "La", "RGBa") or (mode in ("P", "L", "RGB") and "transparency" in im.info):
+                rgba = im.convert("RGBA")  # un-premultiplies La / RGBa, applies a palette's transparency
+                white = Image.new("RGBA", rgba.size, (255, 255, 255, 255))
+                im2 = Image.alpha_composite(white, rgba).convert("RGB")
+            elif mode.startswith("I;16") or mode == "I":
+                im2 = im.convert("I") if mode != "I" else im.copy()
+            elif mode == "F":
+                im2 = im.copy()
+            else:
+                im2 = im.convert("RGB")
+    except Image.DecompressionBombError as exc:
+        raise FileFormatError(f"{p}: image too large to open safely ({exc})") from exc
+    except _PARSE_ERRORS as exc:
+        raise FileFormatError(f"{p}: cannot read image ({type(exc).__name__}: {exc})") from exc
+    w, h = im2.size
+    if max_pixels is not None and w * h > max_pixels:
+        nw, nh = _target_size(w, h, max_pixels)
+        _reduce_warning(str(p), w, h, nw, nh, max_pixels)
+        im2 = im2.resize((nw, nh), Image.BOX)  # area averaging ("I" and "F" resize as 32-bit samples)
+    arr = np.asarray(im2)
+    if im2.mode == "I":  # 16-bit samples (PNG / TIFF "I;16" and 32-bit "I")
+        return np.clip(arr.astype(np.float64) / 65535.0, 0.0, 1.0)
+    if im2.mode == "F":
+        return _unit_float(arr.astype(np.float64), str(p))
+    return arr
+
+
+def _unit_float(img: np.ndarray, what: str) -> np.ndarray:
+    if not np.isfinite(img).all():
+        raise NonFiniteInputError(f"{what}: the image has {int((~np.isfinite(img)).sum())} NaN or infinite value(s)")
+    if img.size and img.max() > 1.0:
+        img = img / 255.0
+    return np.clip(img, 0.0, 1.0)
+
+
+def image_to_cloud(image: Any, *, points: Optional[int] = None,
+                   max_pixels: Optional[int] = MAX_IMAGE_PIXELS) -> PointCloud:
     """A flat coloured cloud from an image: one point per pixel.
 
     Args:
-        image: ``(H, W, 3)`` (or ``(H, W)`` / ``(H, W, 4)``) uint8 or float array.
+        image: ``(H, W, 3)``, ``(H, W)`` or ``(H, W, 4)`` array: uint8 (0-255),
+            uint16 (0-65535), or float (0-1; 0-255 if some value exceeds 1). A
+            fourth channel is alpha, composited over white.
         points: if given, the image is resized (area-averaged) so that it has
             about this many pixels.
+        max_pixels: without ``points``, an image of more pixels is
+            area-averaged down to at most this many, with a warning
+            (``None``: no limit). See the module docstring.
 
     Returns:
         Cloud on the z = 0 plane with pixel pitch ``1 / max(H, W)``, normals +z.
     """
     from PIL import Image
 
-    img = np.asarray(image)
+    if isinstance(image, torch.Tensor):
+        image = image.detach().cpu().numpy()
+    try:
+        img = np.asarray(image)
+    except Exception as exc:  # pragma: no cover - numpy raises many kinds
+        raise InputTypeError(f"image must be an array, got {type(image).__name__}") from exc
+    if img.dtype == object or not (np.issubdtype(img.dtype, np.number) or img.dtype == bool):
+        raise InputTypeError(f"image must be a numeric array, got dtype {img.dtype}")
     if img.ndim == 2:
-        img = np.repeat(img[:, :, None], 3, axis=2)
-    if img.ndim != 3 or img.shape[2] not in (3, 4):
-        raise ValueError(f"image must have shape (H, W, 3), got {img.shape}")
-    img = img[:, :, :3]
-    if img.dtype != np.uint8:
-        img_f = img.astype(np.float64)
-        if img_f.max() > 1.0:
-            img_f = img_f / 255.0
-        img = np.round(np.clip(img_f, 0, 1) * 255).astype(np.uint8)
-    if points is not None:
-        if points < 4:
-            raise ValueError(f"points must be at least 4 for an image, got {points}")
-        h, w = img.shape[:2]
-        f = np.sqrt(points / (h * w))
-        size = (max(2, int(round(w * f))), max(2, int(round(h * f))))
-        img = np.asarray(Image.fromarray(img).resize(size, Image.BOX))
+        img = img[:, :, None]
+    if img.ndim != 3 or img.shape[2] not in (1, 3, 4) or img.shape[0] < 1 or img.shape[1] < 1:
+        raise InputError(f"image must have shape (H, W, 3), (H, W) or (H, W, 4), got {np.asarray(image).shape}")
+    if points is not None and (isinstance(points, bool) or int(points) < 4):
+        raise InputError(f"points must be at least 4 for an image, got {points}")
+    _check_max_pixels(max_pixels)
+    if img.dtype == np.uint8:
+        f = img.astype(np.float64) / 255.0 if img.shape[2] == 4 else None
+    elif img.dtype == np.uint16:
+        f = img.astype(np.float64) / 65535.0
+    elif img.dtype == bool:
+        f = img.astype(np.float64)
+    elif np.issubdtype(img.dtype, np.integer):
+        top = float(img.max()) if img.size else 0.0
+        if img.min() < 0 or top > 65535:
+            raise InputError(f"image: integer values must lie in 0-255 or 0-65535, got range "
+                             f"[{int(img.min())}, {int(top)}]")
+        f = img.astype(np.float64) / (255.0 if top <= 255 else 65535.0)
+    else:
+        f = _unit_float(img.astype(np.float64), "image")
+    if f is not None and f.shape[2] == 4:  # alpha over white
+        a = f[:, :, 3:]
+        f = f[:, :, :3] * a + (1.0 - a)
+    if f is not None and f.shape[2] == 1:
+        f = np.repeat(f, 3, axis=2)
+    if f is None and img.shape[2] == 1:
+        img = np.repeat(img, 3, axis=2)
     h, w = img.shape[:2]
+    size = None
+    if points is not None:
+        r = math.sqrt(int(points) / (h * w))
+        size = (max(2, int(round(w * r))), max(2, int(round(h * r))))
+    elif max_pixels is not None and h * w > max_pixels:
+        size = _target_size(w, h, max_pixels)
+        _reduce_warning("image", w, h, size[0], size[1], max_pixels)
+    if f is None:  # 8-bit RGB: resized in 8 bits, as before
+        if size is not None:
+            img = np.asarray(Image.fromarray(np.ascontiguousarray(img[:, :, :3])).resize(size, Image.BOX))
+        rgb = img.reshape(-1, 3).astype(np.float64) / 255.0
+        h, w = img.shape[:2]
+    else:
+        if size is not None:
+            f = np.stack([np.asarray(Image.fromarray(np.ascontiguousarray(f[:, :, c], dtype=np.float32))
+                                     .resize(size, Image.BOX), dtype=np.float64) for c in range(3)], -1)
+        h, w = f.shape[:2]
+        rgb = np.clip(f.reshape(-1, 3), 0.0, 1.0)
     pitch = 1.0 / max(h, w)
     yy, xx = np.mgrid[0:h, 0:w]
     xyz = np.stack([xx * pitch, (h - 1 - yy) * pitch, np.zeros_like(xx, dtype=np.float64)], -1).reshape(-1, 3)
     normals = np.tile(np.array([0.0, 0.0, 1.0]), (h * w, 1))
-    rgb = img.reshape(-1, 3).astype(np.float64) / 255.0
     return PointCloud.create(xyz.astype(np.float32), normals.astype(np.float32), rgb.astype(np.float32))
 
 
-def load(path: PathLike, points: Optional[int] = None, *, seed: int = 0) -> PointCloud:
+def _check_max_pixels(max_pixels: Optional[int]) -> None:
+    if max_pixels is not None and (isinstance(max_pixels, bool) or not isinstance(max_pixels, (int, np.integer))
+                                   or max_pixels < 4):
+        raise InputError(f"max_pixels must be an integer >= 4 or None, got {max_pixels!r}")
+
+
+# ---------------------------------------------------------------------------- load
+def load(path: PathLike, points: Optional[int] = None, *, seed: int = 0,
+         max_pixels: Optional[int] = MAX_IMAGE_PIXELS) -> PointCloud:
     """Read a point cloud, a mesh (sampled) or an image (as a flat cloud).
 
     Args:
         path: the file. Its extension picks the reader.
         points: for a mesh, how many surface samples (default 10000); for an
-            image, about how many pixels to keep (default: all); for a point
-            cloud, a random subset of this size (default: all).
+            image, about how many pixels to keep (default: all, up to
+            ``max_pixels``); for a point cloud, a random subset of this size
+            (default: all).
         seed: fixes mesh sampling and subsetting.
+        max_pixels: an image with more pixels is area-averaged down to at most
+            this many before it becomes points, with a warning (``None``: no
+            limit); see the module docstring.
 
     Returns:
-        A :class:`PointCloud` (float32). Missing normals are estimated and
+        A :class:`PointCloud`, float32 (float64 where float32 would move the
+        points, see the module docstring). Missing normals are estimated and
         oriented consistently; missing colours are mid grey.
 
     Raises:
-        FileNotFoundError: the file does not exist.
-        ValueError: unknown extension, or the file cannot be read (the message
-            names the file and the reason).
+        InputFileNotFoundError: the file does not exist (a ``FileNotFoundError``).
+        FileFormatError: unknown extension, a folder, an empty, truncated or
+            malformed file (a ``ValueError``; the message names the file).
+        InputError: the file's points are unusable (all coincide, NaN).
     """
     p = Path(path)
     if not p.exists():
-        raise FileNotFoundError(f"{p}: no such file")
+        raise InputFileNotFoundError(f"{p}: no such file")
     if p.is_dir():
-        raise ValueError(f"{p}: is a directory, expected a file")
+        raise FileFormatError(f"{p}: is a directory, expected a file")
     ext = p.suffix.lower()
     known = (".ply",) + CLOUD_EXTS + MESH_EXTS + IMAGE_EXTS
     if ext not in known:
-        raise ValueError(f"{p}: unknown extension {ext!r}; expected one of {', '.join(known)}")
-    if points is not None and int(points) < 1:
-        raise ValueError(f"points must be a positive integer, got {points}")
+        raise FileFormatError(f"{p}: unknown extension {ext!r}; expected one of {', '.join(known)}")
+    if points is not None and (isinstance(points, bool) or not isinstance(points, (int, np.integer))
+                               or int(points) < 1):
+        raise InputError(f"points must be a positive integer, got {points!r}")
+    if ext in IMAGE_EXTS and points is not None and int(points) < 4:
+        raise InputError(f"points must be at least 4 for an image, got {points}")
+    _check_max_pixels(max_pixels)
+    try:
+        size = p.stat().st_size
+    except OSError as exc:
+        raise FileFormatError(f"{p}: cannot read ({exc.strerror or exc})") from exc
+    if size == 0:
+        raise FileFormatError(f"{p}: the file is empty (0 bytes)")
+    if not os.access(p, os.R_OK):
+        raise FileFormatError(f"{p}: the file is not readable (permission denied)")
     try:
         if ext in IMAGE_EXTS:
-            from PIL import Image, UnidentifiedImageError
-
-            try:
-                with Image.open(p) as im:
-                    img = np.asarray(im.convert("RGB"))
-            except (UnidentifiedImageError, OSError) as exc:
-                raise ValueError(f"{p}: cannot read image ({exc})") from exc
-            return image_to_cloud(img, points=points)
+            img = _read_image(p, max_pixels)
+            return image_to_cloud(img, points=points, max_pixels=None)
         if ext in MESH_EXTS or (ext == ".ply" and _ply_has_faces(p)):
-            return _load_mesh(p, points, seed)
-        cloud = _load_cloud(p)
-    except ValueError as exc:
+            cloud = _load_mesh(p, points, seed)
+        else:
+            cloud = _load_cloud(p)
+            if points is not None:
+                cloud = cloud.subsample(int(points), seed=seed)
+    except PointstyleError as exc:
         if str(p) in str(exc):
             raise
-        raise ValueError(f"{p}: {exc}") from exc
-    if points is not None:
-        cloud = cloud.subsample(int(points), seed=seed)
+        raise type(exc)(f"{p}: {exc}") from exc
+    _check_extent(cloud, str(p))
     return cloud
+
+
+def _check_extent(cloud: PointCloud, what: str) -> None:
+    """Refuse a cloud of two or more points that all lie at one position."""
+    if len(cloud) < 2:
+        return
+    x = cloud.xyz.detach()
+    if bool((x.amax(0) == x.amin(0)).all()):
+        hint = ""
+        if x.dtype in (torch.float32, torch.float16, torch.bfloat16) and float(x.abs().max()) > 1e5:
+            hint = f" (at {str(x.dtype).replace('torch.', '')} precision, so far from the origin; use float64)"
+        raise InputError(f"{what}: all {len(cloud)} points coincide{hint}: a cloud needs an extent")
 
 
 def _load_cloud(p: Path) -> PointCloud:
     import open3d as o3d
 
-    if p.stat().st_size == 0:
-        raise ValueError(f"{p}: the file is empty")
+    colour_type = None
     if p.suffix.lower() == ".ply":
         _check_ply_body(p)
-    pcd = o3d.io.read_point_cloud(str(p), format="auto", print_progress=False)
+        colour_type = _ply_colour_type(p)
+    try:
+        pcd = o3d.io.read_point_cloud(str(p), format="auto", print_progress=False)
+    except _PARSE_ERRORS as exc:
+        raise FileFormatError(f"{p}: cannot read ({type(exc).__name__}: {exc})") from exc
     if len(pcd.points) == 0:
-        raise ValueError(f"{p}: no points could be read (empty or malformed {p.suffix} file)")
-    return PointCloud.from_open3d(pcd)
+        raise FileFormatError(f"{p}: no points could be read (empty or malformed {p.suffix} file)")
+    xyz = np.asarray(pcd.points)
+    normals = np.asarray(pcd.normals) if pcd.has_normals() else None
+    rgb = np.asarray(pcd.colors).copy() if pcd.has_colors() else None
+    if rgb is not None and colour_type is not None:
+        raw = rgb * 255.0  # what the file holds: open3d divides every colour property by 255
+        if colour_type in _PLY_FLOATS:
+            finite = raw[np.isfinite(raw)]
+            if finite.size and finite.max() <= 1.0 + 1e-9:
+                rgb = raw  # float colours in 0-1 (the usual float convention)
+            # else 0-255 floats: open3d's division was right
+        elif colour_type in _PLY_16BIT:
+            rgb = raw / 65535.0
+    return PointCloud.create(xyz, normals, rgb, dtype=precise_dtype(xyz))
 
 
 def _load_mesh(p: Path, points: Optional[int], seed: int) -> PointCloud:
@@ -209,18 +420,23 @@ def _load_mesh(p: Path, points: Optional[int], seed: int) -> PointCloud:
     try:
         geom = trimesh.load(str(p), force="mesh", process=False)
     except Exception as exc:  # trimesh raises many kinds on malformed files
-        raise ValueError(f"{p}: cannot read mesh ({type(exc).__name__}: {exc})") from exc
+        raise FileFormatError(f"{p}: cannot read mesh ({type(exc).__name__}: {exc})") from exc
     if not isinstance(geom, trimesh.Trimesh) or len(geom.faces) == 0:
-        raise ValueError(f"{p}: no triangles could be read")
+        raise FileFormatError(f"{p}: no triangles could be read")
+    if not np.isfinite(np.asarray(geom.vertices)).all():
+        raise NonFiniteInputError(f"{p}: the mesh has NaN or infinite vertex coordinates")
     return PointCloud.from_trimesh(geom, points, seed=seed)
 
 
+# ---------------------------------------------------------------------------- save
 def save(cloud: PointCloud, path: PathLike, *, force: bool = False) -> Path:
     """Write a cloud with normals and 8-bit colours, atomically.
 
-    The data go to a temporary file in the same folder, which is then renamed,
-    so a crash never leaves a partial file. An existing file is kept unless
-    ``force``.
+    Everything is checked before anything is written (extension, folder,
+    writability, an existing file), then the data go to a temporary file in the
+    same folder, which is renamed, so a failure never leaves a partial file and
+    an existing file is kept unless ``force`` (a folder is never replaced).
+    Coordinates are written in double precision.
 
     Args:
         cloud: the cloud.
@@ -231,47 +447,49 @@ def save(cloud: PointCloud, path: PathLike, *, force: bool = False) -> Path:
         The path written.
 
     Raises:
-        FileExistsError: ``path`` exists and ``force`` is false.
-        ValueError: unsupported extension.
+        OutputExistsError: ``path`` exists and ``force`` is false (a ``FileExistsError``).
+        OutputError: unsupported extension, ``path`` is a folder, its folder is
+            missing (:class:`~pointstyle.errors.OutputFolderNotFoundError`), not
+            a folder or not writable, or the writer failed (an ``OSError``).
+        InputTypeError: ``cloud`` is not a PointCloud (a ``TypeError``).
     """
     import open3d as o3d
 
-    p = Path(path)
-    ext = p.suffix.lower()
-    if ext not in SAVE_EXTS:
-        raise ValueError(f"{p}: cannot save as {ext!r}; expected one of {', '.join(SAVE_EXTS)}")
-    if p.exists() and not force:
-        raise FileExistsError(f"{p}: exists already (pass force=True / --force to overwrite)")
     if not isinstance(cloud, PointCloud):
-        raise TypeError(f"cloud must be a PointCloud, got {type(cloud).__name__}")
-    folder = p.parent if str(p.parent) else Path(".")
-    if not folder.is_dir():
-        raise FileNotFoundError(f"{folder}: output folder does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.stem}.", suffix=ext, dir=folder)
-    os.close(fd)
-    try:
-        ok = o3d.io.write_point_cloud(tmp, cloud.to_open3d(), write_ascii=False, print_progress=False)
+        raise InputTypeError(f"cloud must be a PointCloud, got {type(cloud).__name__}")
+    p = Path(path)
+
+    def write(tmp: Path) -> None:
+        ok = o3d.io.write_point_cloud(str(tmp), cloud.to_open3d(), write_ascii=False, print_progress=False)
         if not ok:
-            raise OSError(f"{p}: open3d could not write the file")
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600 files; give the usual mode
-        os.replace(tmp, p)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return p
+            raise OutputError(f"{p}: open3d could not write the file")
+
+    return write_with(write, p, force=force, exts=SAVE_EXTS, what="path")
 
 
 def as_cloud(obj: Union[PointCloud, PathLike, np.ndarray, torch.Tensor], name: str, points: Optional[int] = None
              ) -> PointCloud:
-    """A PointCloud from a cloud, a file path, or an ``(H, W, 3)`` image array."""
+    """A PointCloud from a cloud, a file path, or an ``(H, W, 3)`` image array.
+
+    Raises :class:`~pointstyle.errors.InputTypeError` for anything else and
+    :class:`~pointstyle.errors.InputError` (naming ``name``) when all points coincide.
+    """
     if isinstance(obj, PointCloud):
-        return obj
-    if isinstance(obj, (str, os.PathLike)):
-        return load(obj, points)
-    arr = np.asarray(obj.detach().cpu() if isinstance(obj, torch.Tensor) else obj)
-    if arr.ndim == 3 and arr.shape[2] in (3, 4):
-        return image_to_cloud(arr, points=points)
-    raise TypeError(f"{name} must be a PointCloud, a file path or an (H, W, 3) image array, got "
-                    f"{type(obj).__name__} of shape {getattr(arr, 'shape', '?')}")
+        cloud = obj
+    elif isinstance(obj, (str, os.PathLike)):
+        cloud = load(obj, points)
+    else:
+        try:
+            arr = np.asarray(obj.detach().cpu() if isinstance(obj, torch.Tensor) else obj)
+        except Exception:  # pragma: no cover - numpy raises many kinds
+            arr = None
+        if arr is not None and arr.ndim == 3 and arr.shape[2] in (3, 4):
+            try:
+                cloud = image_to_cloud(arr, points=points)
+            except InputError as exc:
+                raise type(exc)(f"{name}: {exc}") from exc
+        else:
+            raise InputTypeError(f"{name} must be a PointCloud, a file path or an (H, W, 3) image array, got "
+                                 f"{type(obj).__name__} of shape {getattr(arr, 'shape', '?')}")
+    _check_extent(cloud, name)
+    return cloud

@@ -125,21 +125,27 @@ def render_views(cloud: PointCloud, views: Sequence[tuple[float, float]] = DEFAU
     return [render(cloud, v, size=size) for v in views]
 
 
-def save_png(image: np.ndarray, path: Union[str, os.PathLike], *, force: bool = True) -> Path:
-    """Write an image atomically (temporary file, then rename)."""
+def save_png(image: np.ndarray, path: Union[str, os.PathLike], *, force: bool = True, what: str = "path") -> Path:
+    """Write an ``(H, W, 3)`` (or ``(H, W)`` / ``(H, W, 4)``) uint8 image as PNG, atomically.
+
+    The path is checked first (``.png``, not a folder, a writable folder, an
+    existing file only replaced with ``force``; ``what`` names it in the
+    message), then the image goes to a temporary file that is renamed.
+
+    Raises:
+        OutputError: see :func:`pointstyle.files.check_output`.
+        InputError: ``image`` is not an uint8 image array.
+    """
     from PIL import Image
 
-    p = Path(path)
-    if p.exists() and not force:
-        raise FileExistsError(f"{p}: exists already (pass --force to overwrite)")
-    tmp = p.with_name(f".{p.stem}.tmp{os.getpid()}.png")
-    try:
-        Image.fromarray(image).save(tmp, format="PNG")
-        os.replace(tmp, p)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return p
+    from .errors import InputError
+    from .files import write_with
+
+    img = np.asarray(image)
+    if img.dtype != np.uint8 or not (img.ndim == 2 or (img.ndim == 3 and img.shape[2] in (3, 4))):
+        raise InputError(f"image must be an (H, W, 3) uint8 array, got {img.dtype} of shape {img.shape}")
+    return write_with(lambda tmp: Image.fromarray(img).save(tmp, format="PNG"), path, force=force, exts=(".png",),
+                      what=what)
 
 
 def sheet(

@@ -305,3 +305,61 @@ def test_create_property_valid_input_always_gives_a_valid_cloud(n, seed, scale25
     assert float(c.rgb.min()) >= 0 and float(c.rgb.max()) <= 1
     np.testing.assert_allclose(c.normals.norm(dim=1).numpy(), 1.0, atol=1e-9)
     np.testing.assert_array_equal(c.xyz.numpy(), xyz)
+
+
+# ---------------------------------------------------------------------------- error classes, far clouds
+def test_errors_are_pointstyle_errors_and_the_builtins():
+    from pointstyle import errors
+
+    with pytest.raises(errors.NonFiniteInputError, match="xyz has 1 point"):
+        PointCloud.create([[0, 0, 0], [1, 0, 0], [np.nan, 0, 0]], np.tile([0, 0, 1.0], (3, 1)))
+    with pytest.raises(ValueError):  # still a ValueError
+        PointCloud.create([[0, 0, 0], [1, 0, 0], [np.inf, 0, 0]], np.tile([0, 0, 1.0], (3, 1)))
+    with pytest.raises(ArithmeticError):  # and a NonFiniteError
+        PointCloud.create([[0, 0, 0], [1, 0, 0], [np.inf, 0, 0]], np.tile([0, 0, 1.0], (3, 1)))
+    with pytest.raises(errors.InputTypeError, match="xyz must be a numeric array"):
+        PointCloud.create([["a", "b", "c"]])
+    with pytest.raises(TypeError):
+        PointCloud.create(np.ones((3, 3), dtype=complex))
+    with pytest.raises(errors.InputError, match=r"xyz must have shape \(N, 3\), got \(4, 2\)"):
+        PointCloud.create(np.zeros((4, 2)))
+
+
+@pytest.mark.parametrize("n", [1, 2])
+def test_too_few_points_to_estimate_normals(n):
+    from pointstyle.errors import InputError
+
+    with pytest.raises(InputError, match=rf"xyz has {n} point\(s\): normals cannot be estimated"):
+        PointCloud.create(np.random.default_rng(0).normal(size=(n, 3)))
+    assert len(PointCloud.create(np.zeros((n, 3)), np.tile([0, 0, 1.0], (n, 1)))) == n  # with normals: fine
+
+
+def test_precise_dtype():
+    from pointstyle.cloud import precise_dtype
+
+    x = np.random.default_rng(0).normal(size=(100, 3))
+    assert precise_dtype(x) == torch.float32
+    assert precise_dtype(x + 10) == torch.float32  # float32 still within 1e-6 of the size
+    assert precise_dtype(x + 1e3) == torch.float64  # 3e-5 of a size-8 cloud: no longer
+    assert precise_dtype(x + 1e6) == torch.float64
+    assert precise_dtype((x + 1e6).astype(np.float32)) == torch.float32  # already float32: nothing to lose
+    assert precise_dtype(torch.from_numpy(x + 1e9)) == torch.float64
+
+
+@pytest.mark.parametrize("offset", [1e6, 1e9])
+def test_far_clouds_from_open3d_and_trimesh_keep_float64(offset):
+    import open3d as o3d
+    import trimesh
+
+    from conftest import sphere_points
+
+    x = sphere_points(200) + offset
+    c = PointCloud.from_open3d(o3d.geometry.PointCloud(o3d.utility.Vector3dVector(x)))
+    assert c.xyz.dtype == torch.float64 and np.array_equal(c.xyz.numpy(), x)
+    radial = (x - offset) / np.linalg.norm(x - offset, axis=1, keepdims=True)
+    assert np.abs(np.einsum("nd,nd->n", c.normals.numpy(), radial)).min() > 0.95  # PCA on a centred copy
+    mesh = trimesh.creation.icosphere(subdivisions=2)
+    mesh.vertices = mesh.vertices + offset
+    s = PointCloud.from_trimesh(mesh, 300)
+    assert s.xyz.dtype == torch.float64
+    assert float((s.xyz - offset).norm(dim=1).max()) < 1.01

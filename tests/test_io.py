@@ -177,8 +177,8 @@ def test_image_to_cloud_layout_and_input_kinds():
     x, _, rgb = c.numpy()
     i = int(np.argmax(rgb[:, 0]))
     np.testing.assert_allclose(x[i], [0.0, 1.0 / 3, 0.0], atol=1e-7)  # x right, y up: top-left is (0, max y)
-    grey = image_to_cloud(np.full((4, 4), 0.25))  # 2-D float image in [0, 1]
-    np.testing.assert_allclose(grey.rgb.numpy(), 64 / 255, atol=1e-6)
+    grey = image_to_cloud(np.full((4, 4), 0.25))  # 2-D float image in [0, 1], kept at full precision
+    np.testing.assert_allclose(grey.rgb.numpy(), 0.25, atol=1e-7)
     rgba = image_to_cloud(np.full((3, 3, 4), 255, dtype=np.uint8))
     assert torch.all(rgba.rgb == 1.0)
     with pytest.raises(ValueError, match=r"image must have shape \(H, W, 3\)"):
@@ -335,3 +335,223 @@ def test_shipped_demo_data_loads():
         s = load(p)
     assert len(s) == 256 * 256
     assert pointstyle.load is load
+
+
+# ---------------------------------------------------------------------------- colours read by their declared type
+def _ply_with_colours(path: Path, xyz: np.ndarray, rgb: np.ndarray, colour_type: str, binary: bool = False) -> Path:
+    """A PLY with x y z (float) and red green blue of ``colour_type``, ascii or binary."""
+    n = len(xyz)
+    fmt = "binary_little_endian" if binary else "ascii"
+    head = (f"ply\nformat {fmt} 1.0\nelement vertex {n}\nproperty float x\nproperty float y\nproperty float z\n"
+            f"property {colour_type} red\nproperty {colour_type} green\nproperty {colour_type} blue\nend_header\n")
+    ctype = {"float": "<f4", "double": "<f8", "uchar": "u1", "ushort": "<u2"}[colour_type]
+    if binary:
+        rec = np.zeros(n, dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("r", ctype), ("g", ctype), ("b", ctype)])
+        rec["x"], rec["y"], rec["z"] = xyz.T
+        rec["r"], rec["g"], rec["b"] = rgb.T
+        path.write_bytes(head.encode() + rec.tobytes())
+    else:
+        rows = "".join(" ".join(f"{v:.9g}" for v in (*p, *c)) + "\n" for p, c in zip(xyz, rgb))
+        path.write_text(head + rows)
+    return path
+
+
+@pytest.mark.parametrize("binary", [False, True])
+@pytest.mark.parametrize("colour_type", ["float", "double"])
+def test_ply_float_colours_in_0_1_are_read_right(tmp_path, binary, colour_type):
+    """open3d divides every colour property by 255, so 0-1 float colours came back almost black."""
+    from conftest import sphere_points
+
+    xyz = sphere_points(60)
+    rgb = np.random.default_rng(1).random((60, 3))
+    p = _ply_with_colours(tmp_path / "c.ply", xyz, rgb, colour_type, binary)
+    c = load(p)
+    np.testing.assert_allclose(c.rgb.numpy(), rgb, atol=1e-6)
+
+
+@pytest.mark.parametrize("colour_type, scale", [("float", 255.0), ("uchar", 255.0), ("ushort", 65535.0)])
+def test_ply_colours_in_0_255_and_16_bit(tmp_path, colour_type, scale):
+    from conftest import sphere_points
+
+    xyz = sphere_points(60)
+    rgb = np.random.default_rng(2).random((60, 3))
+    raw = np.round(rgb * scale)
+    c = load(_ply_with_colours(tmp_path / "c.ply", xyz, raw, colour_type, binary=True))
+    np.testing.assert_allclose(c.rgb.numpy(), raw / scale, atol=1e-6)
+
+
+def test_float_colour_ply_as_a_style_is_not_black(tmp_path):
+    from conftest import sphere_points
+
+    xyz = sphere_points(80)
+    p = _ply_with_colours(tmp_path / "s.ply", xyz, np.tile([0.9, 0.6, 0.3], (80, 1)), "float")
+    assert float(as_cloud(str(p), "style").rgb.mean()) == pytest.approx(0.6, abs=1e-6)
+
+
+# ---------------------------------------------------------------------------- image depths and alpha
+def _png16_rgb(path: Path, img16: np.ndarray) -> Path:
+    """A 16-bit RGB PNG (pillow cannot write one)."""
+    import struct
+    import zlib
+
+    h, w, _ = img16.shape
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+
+    raw = b"".join(b"\x00" + img16[y].astype(">u2").tobytes() for y in range(h))
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 16, 2, 0, 0, 0))
+                     + chunk(b"IDAT", zlib.compress(raw)) + chunk(b"IEND", b""))
+    return path
+
+
+@pytest.mark.parametrize("ext", [".png", ".tif"])
+def test_16_bit_greyscale_image_is_read_right(tmp_path, ext):
+    """pillow gives mode I;16; converting it to RGB clips at 255, so it read almost white."""
+    grey = (np.linspace(0, 1, 12 * 16).reshape(12, 16) * 65535).round().astype(np.uint16)
+    Image.fromarray(grey).save(tmp_path / f"g{ext}")
+    assert Image.open(tmp_path / f"g{ext}").mode.startswith("I")
+    c = load(tmp_path / f"g{ext}")
+    rgb = c.rgb.numpy().reshape(12, 16, 3)  # points in row order, top row first
+    np.testing.assert_allclose(rgb[..., 0], grey / 65535.0, atol=1e-6)
+    np.testing.assert_array_equal(rgb[..., 0], rgb[..., 2])
+
+
+def test_16_bit_rgb_png_is_read_right(tmp_path):
+    img = (np.random.default_rng(0).random((10, 14, 3)) * 65535).round().astype(np.uint16)
+    c = load(_png16_rgb(tmp_path / "rgb16.png", img))
+    rgb = c.rgb.numpy().reshape(10, 14, 3)
+    np.testing.assert_allclose(rgb, img / 65535.0, atol=1.0 / 255)  # pillow keeps the high byte
+
+
+def test_uint16_and_float_arrays(tmp_path):
+    img = np.full((4, 5, 3), 30000, dtype=np.uint16)
+    np.testing.assert_allclose(image_to_cloud(img).rgb.numpy(), 30000 / 65535, atol=1e-7)
+    f = np.random.default_rng(0).random((6, 6)).astype(np.float32)
+    Image.fromarray(f, mode="F").save(tmp_path / "f.tif")
+    np.testing.assert_allclose(load(tmp_path / "f.tif").rgb.numpy()[:, 0], f.reshape(-1), atol=1e-6)
+    with pytest.raises(ValueError, match="NaN"):
+        image_to_cloud(np.full((4, 4, 3), np.nan))
+
+
+@pytest.mark.parametrize("mode", ["RGBA", "LA", "P"])
+def test_alpha_is_composited_over_white(tmp_path, mode):
+    rgba = np.zeros((8, 8, 4), dtype=np.uint8)
+    rgba[..., :3] = (200, 20, 20)
+    rgba[:4, :, 3] = 255  # top half opaque red
+    rgba[4:, :, 3] = 0  # bottom half transparent (stored colour: red too)
+    im = Image.fromarray(rgba, "RGBA")
+    if mode == "LA":
+        im = im.convert("LA")
+    elif mode == "P":  # palette: index 0 opaque red, index 3 red but transparent
+        im = Image.fromarray(np.where(np.arange(8)[:, None] >= 4, 3, 0).repeat(8, 1).astype(np.uint8), "P")
+        im.putpalette([200, 20, 20, 0, 0, 0, 0, 0, 0, 200, 20, 20])
+    im.save(tmp_path / "a.png", transparency=3) if mode == "P" else im.save(tmp_path / "a.png")
+    rgb = load(tmp_path / "a.png").rgb.numpy().reshape(8, 8, 3)
+    np.testing.assert_allclose(rgb[4:], 1.0, atol=1e-6)  # transparent: white, not the stored red
+    top = np.array([200, 20, 20]) / 255 if mode != "LA" else np.asarray(Image.new("RGB", (1, 1), (200, 20, 20))
+                                                                         .convert("L"), dtype=float) / 255
+    np.testing.assert_allclose(rgb[:4], np.broadcast_to(top, rgb[:4].shape), atol=1.5 / 255)
+    # an RGBA array through the API: the same rule
+    arr = image_to_cloud(rgba).rgb.numpy().reshape(8, 8, 3)
+    np.testing.assert_allclose(arr[4:], 1.0, atol=1e-6)
+
+
+# ---------------------------------------------------------------------------- huge images
+def test_huge_image_is_area_averaged_before_it_becomes_points(tmp_path):
+    img = np.zeros((300, 200, 3), dtype=np.uint8)
+    img[::2, ::2] = 255  # 1-pixel checker: the area average is a quarter grey
+    img[1::2, 1::2] = 255
+    Image.fromarray(img).save(tmp_path / "big.png")
+    with pytest.warns(UserWarning, match=r"big\.png.*60000 pixels.*max_pixels=6000.*area averaging"):
+        c = load(tmp_path / "big.png", max_pixels=6000)
+    assert 5000 <= len(c) <= 6000
+    np.testing.assert_allclose(c.rgb.numpy().mean(), 0.5, atol=0.01)
+    x = c.xyz.numpy()
+    assert (np.ptp(x[:, 0]) / np.ptp(x[:, 1])) == pytest.approx(200 / 300, rel=0.02)  # aspect kept
+    with pytest.warns(UserWarning, match="max_pixels=6000"):
+        assert len(image_to_cloud(img, max_pixels=6000)) <= 6000
+    import warnings as _w
+
+    with _w.catch_warnings():
+        _w.simplefilter("error")
+        assert len(load(tmp_path / "big.png", max_pixels=None)) == 60000  # no limit: every pixel
+        assert len(load(tmp_path / "big.png", points=500)) <= 600  # points= is the request, no warning
+    with pytest.raises(ValueError, match="max_pixels"):
+        load(tmp_path / "big.png", max_pixels=0)
+
+
+def test_default_pixel_limit(tmp_path):
+    from pointstyle.io import MAX_IMAGE_PIXELS
+
+    img = np.full((1100, 1000, 3), 90, dtype=np.uint8)
+    Image.fromarray(img).save(tmp_path / "big.png")
+    with pytest.warns(UserWarning, match="reduced"):
+        c = load(tmp_path / "big.png")
+    assert MAX_IMAGE_PIXELS * 0.99 <= len(c) <= MAX_IMAGE_PIXELS
+    np.testing.assert_allclose(c.rgb.numpy(), 90 / 255, atol=1e-6)
+
+
+# ---------------------------------------------------------------------------- clear messages, error classes
+def test_empty_file_says_empty(tmp_path):
+    from pointstyle.errors import FileFormatError
+
+    for name in ("e.ply", "e.png", "e.obj"):
+        (tmp_path / name).write_bytes(b"")
+        with pytest.raises(FileFormatError, match=rf"{name.replace('.', '[.]')}: the file is empty"):
+            load(tmp_path / name)
+
+
+def test_error_classes(tmp_path, sphere):
+    from pointstyle import errors
+
+    with pytest.raises(errors.InputFileNotFoundError):
+        load(tmp_path / "nope.ply")
+    (tmp_path / "g.ply").write_bytes(b"ply\nformat ascii 1.0\nelement vertex x\nend_header\n")
+    with pytest.raises(errors.FileFormatError, match=r"g\.ply.*element vertex x"):
+        load(tmp_path / "g.ply")
+    with pytest.raises(errors.OutputFormatError):
+        save(sphere, tmp_path / "c.txt")
+    with pytest.raises(errors.OutputFolderNotFoundError):
+        save(sphere, tmp_path / "nowhere" / "c.ply")
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(errors.OutputError, match=r"afile is a file, not a folder"):
+        save(sphere, tmp_path / "afile" / "c.ply")
+    (tmp_path / "d.ply").mkdir()
+    with pytest.raises(errors.OutputError, match=r"d\.ply: is a folder"):
+        save(sphere, tmp_path / "d.ply", force=True)
+    with pytest.raises(errors.InputTypeError):
+        save("not a cloud", tmp_path / "c.ply")
+    assert sorted(os.listdir(tmp_path)) == ["afile", "d.ply", "g.ply"]
+
+
+def test_coincident_points_are_refused_naming_the_file(tmp_path):
+    from pointstyle.errors import InputError
+
+    xyz = np.ones((20, 3))
+    save(PointCloud.create(xyz, np.tile([0, 0, 1.0], (20, 1))), tmp_path / "same.ply")
+    with pytest.raises(InputError, match=r"same\.ply: all 20 points coincide"):
+        load(tmp_path / "same.ply")
+    with pytest.raises(InputError, match=r"^content: all 20 points coincide"):
+        as_cloud(PointCloud.create(xyz, np.tile([0, 0, 1.0], (20, 1))), "content")
+
+
+# ---------------------------------------------------------------------------- far from the origin
+@pytest.mark.parametrize("offset", [1e6, 1e9])
+def test_far_coordinates_round_trip_exactly(tmp_path, offset):
+    """A unit sphere offset by 1e6 / 1e9 is kept in float64: not moved, not collapsed to one point."""
+    from conftest import sphere_points
+
+    from pointstyle import geometry
+
+    xyz = sphere_points(300) + offset
+    c = PointCloud.create(xyz)  # normals estimated on a centred copy
+    assert c.xyz.dtype == torch.float64
+    radial = (xyz - offset) / np.linalg.norm(xyz - offset, axis=1, keepdims=True)
+    assert np.abs(np.einsum("nd,nd->n", c.normals.numpy(), radial)).min() > 0.95
+    back = load(save(c, tmp_path / "far.ply"))
+    assert back.xyz.dtype == torch.float64
+    np.testing.assert_array_equal(back.xyz.numpy(), xyz)  # bit-identical
+    assert geometry.point_spacing(back.xyz) == pytest.approx(geometry.point_spacing(xyz - offset), rel=1e-6)
+    near = load(save(PointCloud.create(xyz - offset), tmp_path / "near.ply"))
+    assert near.xyz.dtype == torch.float32  # ordinary clouds stay float32
