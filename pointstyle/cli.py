@@ -8,47 +8,83 @@
     pointstyle networks train NAME [--minutes M] [--seed S] [--out DIR] [--force]
     pointstyle networks eval NAME [--random-weights] [--samples N] [--weights-dir DIR]
 
-Every output is checked before any work starts (an existing file is kept
-unless ``--force``), and written atomically, so a failed run leaves nothing
+Every output is checked before any work starts: not a folder, a supported
+extension (``--output`` .ply / .pcd, ``--render`` and ``render --output`` .png,
+``--json`` .json), its folder exists and is writable, and an existing file is
+kept unless ``--force`` (a folder is never replaced). Outputs are written
+atomically (:mod:`pointstyle.files`), so a failed run leaves nothing
 half-written behind.
+
+Exit status and what is printed:
+
+- ``0``: done.
+- ``2``, one line ``pointstyle: error: ...``: the input or the request is wrong
+  and the user can fix it. That is every :class:`~pointstyle.errors.PointstyleError`
+  (pointstyle's own, raised on purpose with a message naming the file or
+  option), and also the built-in ``OSError`` (disk full, permission denied:
+  the machine, not the code), ``ValueError`` and ``TypeError``: the
+  dependencies (open3d, trimesh, pillow, numpy) raise those on bad user files
+  that pointstyle's own checks do not foresee, and a traceback would bury what
+  the user needs to read. Since pointstyle's own errors are all
+  ``PointstyleError`` now, a bare built-in one may also be a bug:
+  ``POINTSTYLE_TRACEBACK=1`` prints where any error came from.
+  ``MemoryError`` is reported the same way (the user can ask for fewer points).
+  argparse's usage errors exit 2 too. Ctrl-C exits 2 with one line; nothing
+  half-written is left.
+- ``1``, the traceback and ``this is a bug in pointstyle; please report it``:
+  anything else (``RuntimeError``, ``AttributeError``, ``KeyError``, ...). These
+  are never raised on purpose for a bad input, so hiding them behind one line
+  would hide bugs.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
+import traceback
 from pathlib import Path
 from typing import Optional, Sequence
 
 __all__ = ["main"]
 
 
+BUG_LINE = "this is a bug in pointstyle; please report it"
+
+CLOUD_OUT_EXTS = (".ply", ".pcd")  # what pointstyle.save writes
+PNG_EXTS = (".png",)
+JSON_EXTS = (".json",)
+
+
 def _fail(msg: str) -> int:
-    print(f"pointstyle: error: {msg}", file=sys.stderr)
+    print(f"pointstyle: error: {' '.join(str(msg).split())}", file=sys.stderr)
     return 2
 
 
-def _check_outputs(paths: Sequence[Optional[Path]], force: bool) -> None:
-    for p in paths:
+def _check(path: Optional[Path], what: str, force: bool, exts: Optional[Sequence[str]] = None) -> None:
+    from .files import check_output
+
+    if path is not None:
+        check_output(path, force=force, exts=exts, what=what)
+
+
+def _check_distinct(named: Sequence[tuple[str, Optional[Path]]]) -> None:
+    from .errors import ConfigError
+
+    seen: dict[str, str] = {}
+    for what, p in named:
         if p is None:
             continue
-        if p.exists() and not force:
-            raise FileExistsError(f"{p}: exists already (pass --force to overwrite)")
-        parent = p.parent if str(p.parent) else Path(".")
-        if not parent.is_dir():
-            raise FileNotFoundError(f"{parent}: output folder does not exist")
+        key = os.path.abspath(p)
+        if key in seen:
+            raise ConfigError(f"{what} {p}: the same file as {seen[key]}")
+        seen[key] = what
 
 
-def _write_json(data: dict, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        tmp.write_text(json.dumps(data, indent=2, default=str))
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+def _write_json(data: dict, path: Path, force: bool = True, what: str = "output") -> None:
+    from .files import write_json
+
+    write_json(data, path, force=force, what=what)
 
 
 def _config_from_args(args: argparse.Namespace):
@@ -71,7 +107,7 @@ def _config_from_args(args: argparse.Namespace):
 
 
 def _run_transfer(content, style, cfg, output: Path, render_path: Optional[Path], force: bool,
-                  method: str = "pointstyle") -> dict:
+                  method: str = "pointstyle", make_folder: Optional[Path] = None) -> dict:
     from . import save, stylize
     from .render import save_png, sheet
 
@@ -90,10 +126,12 @@ def _run_transfer(content, style, cfg, output: Path, render_path: Optional[Path]
             what = f"baseline {method}"
         img = sheet([("content", content), ("style", style), ("result", result.cloud)],
                     caption=f"{what}, {max(result.steps - 1, 0)} steps, {result.seconds:.1f} s")
+    if make_folder is not None:  # made only now that there is something to put in it
+        make_folder.mkdir(parents=True, exist_ok=True)
     save(result.cloud, output, force=force)
-    _write_json(summary, output.with_suffix(".json"))
+    _write_json(summary, output.with_suffix(".json"), force=force, what="--output's summary")
     if img is not None:
-        save_png(img, render_path, force=True)
+        save_png(img, render_path, force=force, what="--render")
     return summary
 
 
@@ -102,11 +140,16 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
 
     from .stylize import METHODS
 
+    from .errors import ConfigError
+
     if args.method not in METHODS:
-        raise ValueError(f"--method must be one of {', '.join(METHODS)}, got {args.method!r}")
+        raise ConfigError(f"--method must be one of {', '.join(METHODS)}, got {args.method!r}")
     output = Path(args.output)
     render_path = Path(args.render) if args.render else None
-    _check_outputs([output, output.with_suffix(".json"), render_path], args.force)
+    _check(output, "--output", args.force, CLOUD_OUT_EXTS)
+    _check(output.with_suffix(".json"), "--output's summary", args.force, JSON_EXTS)
+    _check(render_path, "--render", args.force, PNG_EXTS)
+    _check_distinct([("--output", output), ("--render", render_path)])
     cfg = _config_from_args(args)
     cfg.validate()
     content = load(args.content, args.points)
@@ -123,20 +166,25 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
     from .io import load
 
+    from .errors import OutputError
+    from .files import check_folder
+
     out = Path(args.out)
     data = resources.files("pointstyle") / "data"
     outputs = [out / "demo_result.ply", out / "demo_result.json", out / "demo_sheet.png"]
     if out.exists() and not out.is_dir():
-        raise NotADirectoryError(f"{out}: exists and is not a folder")
-    if out.exists():
-        _check_outputs(outputs, args.force)
+        raise OutputError(f"--out {out}: exists and is not a folder")
+    check_folder(out, what=f"--out {out}:", create=True)  # writable, or can be made
+    if out.is_dir():
+        for p, exts in zip(outputs, (CLOUD_OUT_EXTS, JSON_EXTS, PNG_EXTS)):
+            _check(p, "--out", args.force, exts)
     cfg = _config_from_args(args)
     cfg.validate()
     with resources.as_file(data / "demo_content.ply") as cp, resources.as_file(data / "demo_style.png") as sp:
         content = load(cp)
         style = load(sp)
-    out.mkdir(parents=True, exist_ok=True)
-    summary = _run_transfer(content, style, cfg, outputs[0], outputs[2], args.force)
+    summary = _run_transfer(content, style, cfg, outputs[0], outputs[2], args.force,
+                            make_folder=None if out.is_dir() else out)
     print(f"wrote {outputs[0]}, {outputs[1]} and {outputs[2]} ({summary['steps'] - 1} steps, "
           f"{summary['seconds']:.1f} s)")
     return 0
@@ -146,13 +194,17 @@ def _cmd_render(args: argparse.Namespace) -> int:
     from .io import load
     from .render import render_views, save_png
 
+    from .errors import ConfigError
+
     output = Path(args.output)
-    _check_outputs([output], args.force)
+    _check(output, "--output", args.force, PNG_EXTS)
+    if args.size < 8 or args.size > 8192:
+        raise ConfigError(f"--size must be between 8 and 8192 pixels, got {args.size}")
     cloud = load(args.cloud)
     import numpy as np
 
     views = render_views(cloud, size=args.size)
-    save_png(np.concatenate(views, axis=1), output, force=True)
+    save_png(np.concatenate(views, axis=1), output, force=args.force, what="--output")
     print(f"wrote {output}")
     return 0
 
@@ -160,10 +212,10 @@ def _cmd_render(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     from .bench import run_suite
 
+    from .files import check_folder
+
     out = Path(args.out)
-    parent = out.parent if str(out.parent) else Path(".")
-    if not parent.is_dir():
-        raise FileNotFoundError(f"{parent}: output folder's parent does not exist")
+    check_folder(out, what=f"--out {out}:", create=True)
     only = [x.strip() for x in args.only.split(",") if x.strip()] if args.only else None
     summary = run_suite(args.suite, out, **({"only": only} if only is not None else {}))
     front = [f"{a['method']} {a['points']}" for a in summary["accuracy"] if a["pareto"]]
@@ -173,14 +225,16 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _int_list(text: Optional[str], what: str, length: Optional[int] = None) -> Optional[tuple[int, ...]]:
+    from .errors import ConfigError
+
     if text is None:
         return None
     try:
         values = tuple(int(v) for v in text.split(",") if v.strip())
     except ValueError:
-        raise ValueError(f"{what} must be comma-separated integers, got {text!r}") from None
+        raise ConfigError(f"{what} must be comma-separated integers, got {text!r}") from None
     if not values or (length is not None and len(values) != length):
-        raise ValueError(f"{what} must be {length or 'one or more'} comma-separated integers, got {text!r}")
+        raise ConfigError(f"{what} must be {length or 'one or more'} comma-separated integers, got {text!r}")
     return values
 
 
@@ -200,10 +254,9 @@ def _cmd_networks_train(args: argparse.Namespace) -> int:
         if v is not None:
             kw[name] = v
     if args.out is not None:
-        out = Path(args.out)
-        parent = out.parent if str(out.parent) else Path(".")
-        if not parent.is_dir():
-            raise FileNotFoundError(f"{parent}: output folder's parent does not exist")
+        from .files import check_folder
+
+        check_folder(Path(args.out), what=f"--out {args.out}:", create=True)
     result = train(args.name, minutes=args.minutes, seed=args.seed, out_dir=args.out, progress=not args.quiet,
                    force=args.force, **kw, **arch)
     acc = ", ".join(f"{t} {v:.3f}" for t, v in result.card["heldout_accuracy"].items())
@@ -216,8 +269,12 @@ def _cmd_networks_train(args: argparse.Namespace) -> int:
 def _cmd_networks_eval(args: argparse.Namespace) -> int:
     import importlib.util
 
+    from .errors import MissingDependencyError
+
+    out = Path(args.json) if args.json else None
+    _check(out, "--json", args.force, JSON_EXTS)  # before the evaluation, not after it
     if importlib.util.find_spec("sklearn") is None:
-        raise ValueError("pointstyle networks eval needs scikit-learn: pip install scikit-learn")
+        raise MissingDependencyError("pointstyle networks eval needs scikit-learn: pip install scikit-learn")
     from .networks.evaluate import EVAL_SEED, evaluate
 
     kw = {}
@@ -240,10 +297,8 @@ def _cmd_networks_eval(args: argparse.Namespace) -> int:
         print("trained heads: " + ", ".join(f"{t} {v:.3f}" for t, v in res["heads"].items()))
     print("chance (majority of the test split): "
           + ", ".join(f"{t} {v:.3f}" for t, v in res["chance"]["majority"].items()))
-    if args.json:
-        out = Path(args.json)
-        _check_outputs([out], args.force)
-        _write_json(res, out)
+    if out is not None:
+        _write_json(res, out, force=args.force, what="--json")
         print(f"wrote {out}")
     return 0
 
@@ -339,14 +394,32 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Run the command line; returns the exit status (see the module docstring)."""
+    from .errors import PointstyleError
+
     parser = build_parser()
     args = parser.parse_args(argv)
+    show_traceback = os.environ.get("POINTSTYLE_TRACEBACK", "") not in ("", "0")
     try:
         return int(args.func(args) or 0)
-    except (FileNotFoundError, FileExistsError, NotADirectoryError, ValueError, TypeError) as exc:
-        return _fail(str(exc))
     except KeyboardInterrupt:
         return _fail("interrupted; no output was written for the unfinished step")
+    except PointstyleError as exc:
+        if show_traceback:
+            traceback.print_exc()
+        return _fail(str(exc))
+    except MemoryError as exc:
+        if show_traceback:
+            traceback.print_exc()
+        return _fail(f"out of memory{': ' + str(exc) if str(exc) else ''} (try fewer --points or a smaller style)")
+    except (OSError, ValueError, TypeError) as exc:  # raised by the dependencies on bad user files
+        if show_traceback:
+            traceback.print_exc()
+        return _fail(str(exc) or type(exc).__name__)
+    except Exception:
+        traceback.print_exc()
+        print(f"pointstyle: {BUG_LINE}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

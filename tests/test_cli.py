@@ -244,3 +244,141 @@ def test_module_entry_point_version():
                           timeout=120)
     assert proc.returncode == 0
     assert pointstyle.__version__ in proc.stdout
+
+
+# ---------------------------------------------------------------------------- outputs checked before any work
+def _unwritable_folder(tmp_path):
+    """A folder this process cannot write into (root ignores permission bits: use /sys there)."""
+    if hasattr(os, "geteuid") and os.geteuid() == 0:
+        if not os.path.isdir("/sys"):
+            pytest.skip("running as root without /sys: no unwritable folder to test with")
+        return Path("/sys")
+    d = tmp_path / "readonly"
+    d.mkdir()
+    d.chmod(0o555)
+    return d
+
+
+@pytest.fixture()
+def no_work(monkeypatch):
+    """Fail the test if the command reads an input or starts the optimisation."""
+    import pointstyle
+    import pointstyle.io
+
+    def boom(*args, **kwargs):
+        raise AssertionError("the work started before the outputs were checked")
+
+    monkeypatch.setattr(pointstyle, "stylize", boom)
+    monkeypatch.setattr(pointstyle.io, "load", boom)
+
+
+from pathlib import Path  # noqa: E402
+
+
+@pytest.mark.parametrize("case", ["dir", "dir_force", "file_as_folder", "txt", "no_ext", "render_jpg", "unwritable",
+                                  "missing_folder", "render_is_output"])
+def test_transfer_outputs_refused_before_any_work(tmp_path, inputs, capsys, no_work, case):
+    content, style = inputs
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "afile").write_text("x")
+    (out / "adir.ply").mkdir()
+    args = ["transfer", str(content), str(style), "--steps", "1", "--quiet"]
+    output, option, extra = out / "r.ply", "--output", []
+    if case in ("dir", "dir_force"):
+        output = out / "adir.ply"
+        extra = ["--force"] if case == "dir_force" else []
+    elif case == "file_as_folder":
+        output = out / "afile" / "r.ply"
+    elif case == "txt":
+        output = out / "r.txt"
+    elif case == "no_ext":
+        output = out / "r"
+    elif case == "render_jpg":
+        extra, option = ["--render", str(out / "sheet.jpg")], "--render"
+    elif case == "unwritable":
+        output = _unwritable_folder(tmp_path) / "r.ply"
+    elif case == "missing_folder":
+        output = out / "nowhere" / "r.ply"
+    elif case == "render_is_output":
+        output, extra, option = out / "r.png", ["--render", str(out / "r.png")], "--output"
+    before = {p: (p.stat().st_mtime_ns, p.is_file() and p.read_bytes()) for p in out.rglob("*")}
+    rc = main([*args, "--output", str(output), *extra])
+    err = capsys.readouterr().err
+    assert rc == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("pointstyle: error: ")
+    assert option in err
+    assert (str(output) if option == "--output" else "sheet.jpg") in err
+    assert {p: (p.stat().st_mtime_ns, p.is_file() and p.read_bytes()) for p in out.rglob("*")} == before
+
+
+def test_render_and_demo_outputs_refused_before_any_work(tmp_path, inputs, capsys, no_work):
+    content, _ = inputs
+    assert main(["render", str(content), "-o", str(tmp_path / "r.jpg")]) == 2
+    assert "--output" in capsys.readouterr().err
+    (tmp_path / "d.png").mkdir()
+    assert main(["render", str(content), "-o", str(tmp_path / "d.png"), "--force"]) == 2
+    assert "is a folder" in capsys.readouterr().err
+    (tmp_path / "afile").write_text("x")
+    assert main(["demo", "--out", str(tmp_path / "afile" / "sub"), "--steps", "1"]) == 2
+    assert "afile is a file" in capsys.readouterr().err
+    assert main(["demo", "--out", str(_unwritable_folder(tmp_path) / "demo"), "--steps", "1"]) == 2
+    assert "not writable" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["in", "d.png", "afile"] + (
+        ["readonly"] if (tmp_path / "readonly").exists() else []))
+
+
+def test_demo_makes_no_folder_when_refused(tmp_path, capsys):
+    out = tmp_path / "new" / "demo"
+    assert main(["demo", "--out", str(out), "--steps", "0", "--quiet"]) == 2
+    assert "steps" in capsys.readouterr().err
+    assert not (tmp_path / "new").exists()
+
+
+def test_networks_eval_json_checked_before_the_evaluation(tmp_path, capsys, monkeypatch):
+    import importlib
+
+    evaluate = importlib.import_module("pointstyle.networks.evaluate")
+    monkeypatch.setattr(evaluate, "evaluate", lambda *a, **k: (_ for _ in ()).throw(AssertionError("ran")))
+    for bad, needle in ((tmp_path / "r.txt", "--json"), (tmp_path / "nowhere" / "r.json", "nowhere")):
+        assert main(["networks", "eval", "local", "--json", str(bad), "--quiet"]) == 2
+        assert needle in capsys.readouterr().err
+    (tmp_path / "r.json").write_text("{}")
+    assert main(["networks", "eval", "local", "--json", str(tmp_path / "r.json"), "--quiet"]) == 2
+    assert "exists already" in capsys.readouterr().err
+    assert (tmp_path / "r.json").read_text() == "{}"
+
+
+# ---------------------------------------------------------------------------- user errors vs bugs
+def test_a_bug_prints_its_traceback_and_exits_1(tmp_path, inputs, capsys, monkeypatch):
+    from pointstyle import cli
+
+    def broken(args):
+        raise RuntimeError("internal invariant broken")
+
+    monkeypatch.setattr(cli, "_cmd_render", broken)
+    content, _ = inputs
+    assert main(["render", str(content), "-o", str(tmp_path / "r.png")]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" in err and "RuntimeError: internal invariant broken" in err
+    assert err.strip().endswith("this is a bug in pointstyle; please report it")
+
+
+@pytest.mark.parametrize("exc", ["pointstyle", "ValueError", "OSError", "TypeError"])
+def test_user_errors_print_one_line_and_exit_2(tmp_path, inputs, capsys, monkeypatch, exc):
+    from pointstyle import cli
+    from pointstyle.errors import InputError
+
+    def broken(args):
+        raise {"pointstyle": InputError, "ValueError": ValueError, "OSError": OSError,
+               "TypeError": TypeError}[exc]("bad.ply: cannot read\nsecond line")
+
+    monkeypatch.setattr(cli, "_cmd_render", broken)
+    content, _ = inputs
+    assert main(["render", str(content), "-o", str(tmp_path / "r.png")]) == 2
+    err = capsys.readouterr().err
+    assert err == "pointstyle: error: bad.ply: cannot read second line\n"
+    monkeypatch.setenv("POINTSTYLE_TRACEBACK", "1")
+    assert main(["render", str(content), "-o", str(tmp_path / "r.png")]) == 2
+    assert "Traceback" in capsys.readouterr().err
