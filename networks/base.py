@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import abc
-from typing import Optional
+from typing import Any, Optional, Sequence
 
 import torch
 from torch import nn
 
 from ..cloud import PointCloud
+from ..errors import ConfigError
 from ..geometry import Neighbourhoods
 
 __all__ = ["TapNetwork"]
@@ -17,17 +18,63 @@ __all__ = ["TapNetwork"]
 class TapNetwork(nn.Module, abc.ABC):
     """A point network whose forward returns ``{tap name: (N_tap, C_tap) features}``.
 
-    Subclasses set ``taps`` (names in order of depth) and implement
-    :meth:`forward`. ``prepare`` returns whatever the network needs that depends
-    on positions only (computed once when only colours move).
+    This is everything :func:`pointstyle.stylize` (and the baselines, metrics and
+    sweeps) use of a network; a new network subclasses this, sets the class
+    attributes below and implements :meth:`forward` (and :meth:`prepare` /
+    :meth:`precompute` if it has neighbourhoods).
+
+    Attributes:
+        taps: tap names in order of depth; ``"global"`` (one row for the whole
+            cloud) may be among them, every other tap is per point (or per point
+            of a pyramid level).
+        default_layers: the taps the style is matched at by default (``None``:
+            every per-point tap).
+        k: neighbours per point that :meth:`prepare` needs; a cloud needs at
+            least ``max(k, 3)`` points.
+        init: ``"random"`` (seeded, untrained), ``"trained"`` (shipped or given
+            weights), ``"none"`` (nothing to learn) or ``"pretrained"`` (weights
+            from elsewhere, e.g. VGG19's).
+        weights_sha256: hash of the trained weights loaded, else ``None``.
+        config: the architecture's arguments (recorded with every result).
+        moves_positions: whether gradients reach ``xyz`` (offsets need it).
     """
 
     taps: tuple[str, ...] = ()
-    #: "random": deterministic seeded initialisation, untrained; "trained": shipped weights.
+    default_layers: Optional[tuple[str, ...]] = None
+    k: int = 16
     init: str = "random"
+    weights_sha256: Optional[str] = None
+    config: dict = {}
+    moves_positions: bool = True
+
+    def per_point_taps(self) -> tuple[str, ...]:
+        """Every tap but ``"global"``."""
+        return tuple(t for t in self.taps if t != "global")
+
+    def style_layers(self, layers: Optional[Sequence[str]] = None) -> list[str]:
+        """``layers`` checked against :attr:`taps`, or the default ones.
+
+        Raises:
+            ConfigError: a name that is not a tap (the message lists the taps).
+        """
+        if layers is None:
+            return list(self.default_layers or self.per_point_taps())
+        for name in layers:
+            if name not in self.taps:
+                raise ConfigError(f"layers: {name!r} is not a tap of {type(self).__name__}; taps are "
+                                  f"{list(self.taps)}")
+        return list(layers)
 
     def prepare(self, cloud: PointCloud, *, spacing: Optional[float] = None) -> Optional[Neighbourhoods]:
+        """What the network needs that depends on positions only (neighbourhoods, pyramid),
+        computed once for a cloud whose points do not move. ``spacing`` is the length
+        of one kernel unit at level 0 (default: the cloud's point spacing)."""
         return None
+
+    def precompute(self, xyz: torch.Tensor, nbh: Any) -> dict[str, Any]:
+        """Keyword arguments of :meth:`forward` that depend on positions only (e.g. kernel
+        weights), valid while ``xyz`` does not change; ``{}`` if there are none."""
+        return {}
 
     @abc.abstractmethod
     def forward(

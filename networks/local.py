@@ -219,6 +219,10 @@ class LocalNet(TapNetwork):
             out[name] = f
         return out
 
+    def precompute(self, xyz: torch.Tensor, nbh: Neighbourhoods) -> dict[str, list[torch.Tensor]]:
+        """The kernel weights of every layer, as ``forward``'s ``weights``."""
+        return {"weights": self.kernel_weights_all(xyz, nbh)}
+
     def kernel_weights_all(self, xyz: torch.Tensor, nbh: Neighbourhoods) -> list[torch.Tensor]:
         """Kernel weights for every layer (they depend on positions only)."""
         return [layer.kernel_weights(xyz, nbh) for layer in self.layers]

@@ -51,6 +51,10 @@ class PatchNet(TapNetwork):
         return build_neighbourhoods(cloud.xyz, cloud.normals, [st.levels for st in self.stencils], k=self.k,
                                     spacing=spacing)
 
+    def precompute(self, xyz: torch.Tensor, nbh: Neighbourhoods) -> dict[str, list[torch.Tensor]]:
+        """The kernel weights of every layer, as ``forward``'s ``weights``."""
+        return {"weights": self.kernel_weights_all(xyz, nbh)}
+
     def kernel_weights_all(self, xyz: torch.Tensor, nbh: Neighbourhoods) -> list[torch.Tensor]:
         return [st.kernel_weights(xyz, nbh) for st in self.stencils]
 

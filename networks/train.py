@@ -458,7 +458,7 @@ def train(
     blob, head_blob = _state_bytes(net), _state_bytes(heads)
     if len(blob) > MAX_BYTES:  # pragma: no cover - guarded by the parameter count above
         raise ValueError(f"{paths['weights']}: {len(blob)} bytes, more than {MAX_BYTES}")
-    from .. import __version__
+    from .._version import __version__
 
     majority = {t: float(np.bincount([it.labels[t] for it in held], minlength=n).max() / len(held))
                 for t, n in classes.items()}

@@ -6,11 +6,14 @@
 >>> pointstyle.save(result.cloud, "bunny_styled.ply")
 """
 
-__version__ = "0.1.0"
-
+from ._version import __version__
+from . import errors
 from .cloud import PointCloud
+from .config import StyleConfig, StyleResult
+from .errors import PointstyleError
 from .io import load, save
 from .render import render, sheet
-from .stylize import StyleConfig, StyleResult, stylize
+from .stylize import evaluate_result, stylize
 
-__all__ = ["PointCloud", "load", "save", "stylize", "StyleConfig", "StyleResult", "render", "sheet", "__version__"]
+__all__ = ["PointCloud", "load", "save", "stylize", "evaluate_result", "StyleConfig", "StyleResult", "render",
+           "sheet", "errors", "PointstyleError", "__version__"]

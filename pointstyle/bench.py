@@ -45,6 +45,9 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from . import methods
+from .errors import NonFiniteError
+
 __all__ = ["METHODS", "SUITES", "Suite", "pairs", "smooth_colours", "classify", "run_suite", "pareto_front"]
 
 NOISE_SPHERE_BOUND = 0.05
@@ -52,7 +55,8 @@ NOISE_SPHERE_BOUND = 0.05
 COLLAPSE_BOUND = 1.0
 """A result whose summed Lab standard deviation is below this (about one just-noticeable difference) collapsed."""
 
-METHODS: dict[str, dict[str, Any]] = {
+#: pointstyle's own variants in the suite (StyleConfig fields)
+POINTSTYLE_VARIANTS: dict[str, dict[str, Any]] = {
     "pointstyle": {},
     "pointstyle-gram": {"style_loss": "gram", "palette_weight": 1.0},
     "pointstyle-patch": {"network": "patch"},
@@ -61,14 +65,25 @@ METHODS: dict[str, dict[str, Any]] = {
     # features also answer to the geometry (README, "Networks the library trains")
     "pointstyle-offsets": {"offsets": True, "network": "patch"},
     "pointstyle-offsets-local": {"offsets": True},
-    "reinhard": {"method": "reinhard"},
-    "psnet": {"method": "psnet"},
-    "mazeika-xyz": {"method": "mazeika", "method_options": {"layer": "conv3", "loss": "gram",
-                                                            "style_weight": 2.0 ** 8}},
-    "mazeika-rgb": {"method": "mazeika", "method_options": {"layer": "conv3", "loss": "gram", "optimise": "rgb"}},
-    "unwrap-equirect": {"method": "unwrap-equirect"},
-    "unwrap-tsne": {"method": "unwrap-tsne"},
 }
+#: baselines run in more than one setting (the others run with their defaults)
+BASELINE_VARIANTS: dict[str, dict[str, dict[str, Any]]] = {
+    "mazeika": {"mazeika-xyz": {"layer": "conv3", "loss": "gram", "style_weight": 2.0 ** 8},
+                "mazeika-rgb": {"layer": "conv3", "loss": "gram", "optimise": "rgb"}},
+}
+
+
+def _method_table() -> dict[str, dict[str, Any]]:
+    table = dict(POINTSTYLE_VARIANTS)
+    for name in methods.available():
+        if name == "pointstyle":
+            continue
+        for variant, options in BASELINE_VARIANTS.get(name, {name: {}}).items():
+            table[variant] = {"method": name, **({"method_options": options} if options else {})}
+    return table
+
+
+METHODS: dict[str, dict[str, Any]] = _method_table()
 """Benchmark name -> keyword arguments of :func:`pointstyle.stylize`."""
 
 
@@ -273,7 +288,7 @@ def run_spec(spec: dict[str, Any], *, score: bool = True) -> dict[str, Any]:
     try:
         r = stylize(content, style, steps=spec["steps"], seed=spec["seed"], progress=False, **kw)
     except Exception as exc:  # a method that breaks is a result, not a crash of the suite
-        status = "nan" if "NaN" in str(exc) else "error"  # a result cloud with NaN is refused by PointCloud
+        status = "nan" if isinstance(exc, NonFiniteError) else "error"  # PointCloud refuses a result with NaN
         return _record(spec, status=status, error=f"{type(exc).__name__}: {exc}",
                        seconds=time.perf_counter() - t0)
     seconds = time.perf_counter() - t0
@@ -604,7 +619,7 @@ def _machine() -> dict[str, Any]:
 
     import torch
 
-    from . import __version__
+    from ._version import __version__
 
     cpu = platform.processor() or ""
     try:

@@ -52,7 +52,7 @@ def _write_json(data: dict, path: Path) -> None:
 
 
 def _config_from_args(args: argparse.Namespace):
-    from .stylize import StyleConfig
+    from .config import StyleConfig
 
     kw = {"steps": args.steps, "seed": args.seed, "offsets": args.offsets, "progress": not args.quiet}
     if args.style_scale is not None:
@@ -100,10 +100,10 @@ def _run_transfer(content, style, cfg, output: Path, render_path: Optional[Path]
 def _cmd_transfer(args: argparse.Namespace) -> int:
     from .io import load
 
-    from .stylize import METHODS
+    from . import methods
 
-    if args.method not in METHODS:
-        raise ValueError(f"--method must be one of {', '.join(METHODS)}, got {args.method!r}")
+    if args.method not in methods.available():
+        raise ValueError(f"--method must be one of {', '.join(methods.available())}, got {args.method!r}")
     output = Path(args.output)
     render_path = Path(args.render) if args.render else None
     _check_outputs([output, output.with_suffix(".json"), render_path], args.force)
@@ -272,7 +272,7 @@ def _add_style_options(p: argparse.ArgumentParser, steps_default: int) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
+    from ._version import __version__
 
     parser = argparse.ArgumentParser(prog="pointstyle", description="Point-native neural style transfer.")
     parser.add_argument("--version", action="version", version=f"pointstyle {__version__}")

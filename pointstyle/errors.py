@@ -15,7 +15,7 @@ reported with its traceback.
 
 from __future__ import annotations
 
-__all__ = ["PointstyleError", "InputError", "ConfigError", "FileFormatError", "InputFileNotFoundError", "OutputError",
+__all__ = ["PointstyleError", "InputError", "InputTypeError", "ConfigError", "UnknownSettingError", "FileFormatError", "InputFileNotFoundError", "OutputError",
            "OutputExistsError", "NonFiniteError", "MissingDependencyError"]
 
 
@@ -27,8 +27,16 @@ class InputError(PointstyleError, ValueError):
     """An input (cloud, image, array, argument value) is not usable: its message names it."""
 
 
+class InputTypeError(InputError, TypeError):
+    """An input of a type that cannot be used (the message names the argument and the type given)."""
+
+
 class ConfigError(InputError):
     """A :class:`~pointstyle.StyleConfig` field (or a CLI option) has a value it cannot take."""
+
+
+class UnknownSettingError(ConfigError, TypeError):
+    """A setting (keyword argument, config field) that the method does not have."""
 
 
 class FileFormatError(InputError):
@@ -48,8 +56,10 @@ class OutputExistsError(OutputError, FileExistsError):
     """An output exists already and overwriting was not asked for (``force=True`` / ``--force``)."""
 
 
-class NonFiniteError(PointstyleError, ArithmeticError):
-    """A value that must be finite is not (NaN or infinity in an input or a loss)."""
+class NonFiniteError(InputError, ArithmeticError):
+    """A value that must be finite is not (NaN or infinity in an input cloud, image or array).
+    A loss that stops being finite during an optimisation is not an error: the run ends with
+    ``stop_reason="non-finite"`` and the last finite state."""
 
 
 class MissingDependencyError(PointstyleError, ImportError):

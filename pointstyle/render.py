@@ -15,6 +15,7 @@ from typing import Optional, Sequence, Union
 import numpy as np
 
 from .cloud import PointCloud
+from .prepare import is_flat
 from .geometry import point_spacing
 
 __all__ = ["render", "render_views", "sheet", "save_png", "is_flat", "DEFAULT_VIEWS"]
@@ -34,13 +35,6 @@ def _camera(azimuth: float, elevation: float) -> np.ndarray:
     right /= np.linalg.norm(right)
     true_up = np.cross(towards, right)
     return np.stack([right, true_up, towards])
-
-
-def is_flat(cloud: PointCloud) -> bool:
-    """True for a planar cloud facing +z (an image read as a cloud)."""
-    xyz, nrm, _ = cloud.numpy()
-    extent = xyz.max(0) - xyz.min(0)
-    return bool(extent[2] <= 1e-6 * max(extent.max(), 1e-12) and np.all(nrm[:, 2] > 0.99))
 
 
 def render(

@@ -11,7 +11,7 @@ from pointstyle import PointCloud
 from pointstyle.baselines import mazeika_transfer
 from pointstyle.baselines.mazeika import LOSSES, layer_features, mazeika_style_loss
 from pointstyle.losses import chamfer_distance, content_loss, gram_loss, hausdorff_distance
-from pointstyle.stylize import StyleResult
+from pointstyle import StyleResult
 
 torch.set_num_threads(1)
 
@@ -56,7 +56,8 @@ def test_each_loss_runs_and_is_finite(clouds, loss):
     assert set(r.losses) == {"content", "style"}
     assert r.info["network_init"] == "random" and r.info["loss"] == loss
     assert r.seconds >= 0 and r.setup_seconds >= 0
-    assert r.summary()["config"]["network"] == "pointnet-mw"
+    assert r.info["network"] == "pointnet-mw"
+    assert r.summary()["config"]["loss"] == loss and r.summary()["method"] == "mazeika"
 
 
 def test_global_layer_and_lbfgs(clouds):

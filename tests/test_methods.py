@@ -9,7 +9,9 @@ import torch
 from pointstyle import stylize
 from pointstyle.cli import main
 from pointstyle.io import image_to_cloud, save
-from pointstyle.stylize import METHODS
+from pointstyle.methods import available
+
+METHODS = tuple(available())
 
 
 @pytest.fixture(scope="module")

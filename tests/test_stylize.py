@@ -151,13 +151,13 @@ def test_other_settings_run(sphere, style_image, overrides):
     res = stylize(sphere, style_image, steps=3, progress=False, **overrides)
     _check_result(res, sphere)
     for k, v in overrides.items():
-        assert getattr(res.config, k) == v
+        assert getattr(res.config, k) == (tuple(v) if isinstance(v, list) else v)
     if overrides.get("content_weight"):
         assert "content" in res.losses and "smooth" in res.losses
 
 
 def test_gram_plus_swd_is_the_sum_of_both_normalised_terms():
-    from pointstyle.stylize import StyleConfig, _style_term
+    from pointstyle.transfer import style_term as _style_term
 
     g = torch.Generator().manual_seed(0)
     target, x = torch.rand(300, 12, generator=g), torch.rand(200, 12, generator=g)
@@ -195,7 +195,7 @@ def test_offset_length_is_bounded_by_offset_limit(sphere, style_image):
 @pytest.mark.parametrize("field, value", [
     ("steps", 0),
     ("optimizer", "sgd"),
-    ("network", "vgg19"),
+    ("network", "nope"),
     ("style_loss", "l1"),
     ("style_scale", 0.0),
     ("style_scale", -1.0),
@@ -211,9 +211,10 @@ def test_offset_length_is_bounded_by_offset_limit(sphere, style_image):
     ("max_style_points", 3),
 ])
 def test_bad_config_values_raise_naming_the_field(field, value, sphere, style_image):
-    cfg = StyleConfig(**{field: value})
+    with pytest.raises(ValueError, match=field):  # on construction: a bad config never exists
+        StyleConfig(**{field: value})
     with pytest.raises(ValueError, match=field):
-        cfg.validate()
+        StyleConfig().replace(**{field: value})
     with pytest.raises(ValueError, match=field):
         stylize(sphere, style_image, progress=False, **{field: value})
 
@@ -234,7 +235,7 @@ def test_weights_default_per_network():
     assert StyleConfig(network="pointnet-mw").resolved_weights() == "trained"
     assert StyleConfig(weights="random").resolved_weights() == "random"
     with pytest.raises(ValueError, match="weights must be"):
-        StyleConfig(weights="pretrained").validate()
+        StyleConfig(weights="pretrained")
 
 
 def test_network_options_reach_the_architecture(sphere, style_image):

@@ -52,17 +52,17 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import asdict, dataclass
-from typing import TYPE_CHECKING, Any, Optional
+from typing import Any, Optional
 
 import numpy as np
 import torch
-from tqdm.auto import tqdm
 
 from .. import geometry
+from .._version import __version__
 from ..cloud import PointCloud
-
-if TYPE_CHECKING:
-    from ..stylize import StyleResult
+from ..config import StyleResult
+from ..errors import ConfigError, InputError, InputTypeError
+from ..optim import minimise
 
 __all__ = ["MazeikaConfig", "mazeika_transfer", "mazeika_style_loss", "layer_features", "LOSSES", "INITS", "OPTIMISE"]
 
@@ -78,7 +78,7 @@ _NETWORK = "pointnet-mw"
 
 @dataclass
 class MazeikaConfig:
-    """Settings of one :func:`mazeika_transfer` run (stored in ``result.info["config"]``)."""
+    """Settings of one :func:`mazeika_transfer` run (``result.config``)."""
 
     layer: str = "conv3"
     """The one tap of ``pointnet-mw`` whose features are compared (``conv1`` .. ``conv5`` or ``global``)."""
@@ -126,24 +126,24 @@ def mazeika_style_loss(loss: str, features: torch.Tensor, style_features: torch.
         return L.gram_loss(features, style_features)
     if loss == "squared":
         if features.shape != style_features.shape:
-            raise ValueError(f"style_features must have shape {tuple(features.shape)} for loss='squared' "
+            raise ConfigError(f"style_features must have shape {tuple(features.shape)} for loss='squared' "
                              f"(corresponding points), got {tuple(style_features.shape)}")
         return L.content_loss(features, style_features)
     if loss == "chamfer":
         return L.chamfer_distance(features, style_features)
     if loss == "hausdorff":
         return L.hausdorff_distance(features, style_features)
-    raise ValueError(f"loss must be one of {LOSSES}, got {loss!r}")
+    raise ConfigError(f"loss must be one of {LOSSES}, got {loss!r}")
 
 
 def _check_number(name: str, value: float, *, positive: bool = False) -> float:
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a number, got {type(value).__name__}") from None
+        raise ConfigError(f"{name} must be a number, got {type(value).__name__}") from None
     ok = math.isfinite(v) and (v > 0 if positive else v >= 0)
     if not ok:
-        raise ValueError(f"{name} must be a {'positive' if positive else 'non-negative'} finite number, got {value}")
+        raise ConfigError(f"{name} must be a {'positive' if positive else 'non-negative'} finite number, got {value}")
     return v
 
 
@@ -223,50 +223,49 @@ def mazeika_transfer(
         progress: show a progress bar.
 
     Returns:
-        A :class:`pointstyle.stylize.StyleResult`: ``cloud`` in the content's
+        A :class:`pointstyle.StyleResult`: ``cloud`` in the content's
         original coordinates (``N`` points); ``history`` the total loss before
         the first step and after each step; ``losses`` the final weighted terms
-        ``{"content", "style"}``; ``info["config"]`` the full
-        :class:`MazeikaConfig` (``result.config`` is a :class:`StyleConfig`
-        holding only the settings the two share); ``stop_reason`` ``"steps"`` or
-        ``"non-finite"`` (the last finite state is returned).
+        ``{"content", "style"}``; ``config`` the :class:`MazeikaConfig` it ran
+        with; ``stop_reason`` ``"steps"``, ``"plateau"`` (L-BFGS found no
+        decrease twice), ``"interrupted"`` or ``"non-finite"`` (the last finite
+        state is returned).
 
     Raises:
-        TypeError: ``content`` or ``style`` is not a :class:`PointCloud`.
-        ValueError: an unknown ``layer``, ``loss``, ``init``, ``optimise`` or
+        InputTypeError: ``content`` or ``style`` is not a :class:`PointCloud`.
+        ConfigError: an unknown ``layer``, ``loss``, ``init``, ``optimise`` or
             ``optimizer``, or a bad number; each message names the argument.
     """
-    from .. import __version__, networks
     from .. import losses as L
-    from ..stylize import StyleConfig, StyleResult
+    from .. import networks
 
     t_setup = time.perf_counter()
     for name, value in (("content", content), ("style", style)):
         if not isinstance(value, PointCloud):
-            raise TypeError(f"{name} must be a PointCloud, got {type(value).__name__}")
+            raise InputTypeError(f"{name} must be a PointCloud, got {type(value).__name__}")
     if loss not in LOSSES:
-        raise ValueError(f"loss must be one of {LOSSES}, got {loss!r}")
+        raise ConfigError(f"loss must be one of {LOSSES}, got {loss!r}")
     if init not in INITS:
-        raise ValueError(f"init must be one of {INITS}, got {init!r}")
+        raise ConfigError(f"init must be one of {INITS}, got {init!r}")
     if optimise not in OPTIMISE:
-        raise ValueError(f"optimise must be one of {OPTIMISE}, got {optimise!r}")
+        raise ConfigError(f"optimise must be one of {OPTIMISE}, got {optimise!r}")
     if optimizer not in _OPTIMIZERS:
-        raise ValueError(f"optimizer must be one of {_OPTIMIZERS}, got {optimizer!r}")
+        raise ConfigError(f"optimizer must be one of {_OPTIMIZERS}, got {optimizer!r}")
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
-        raise ValueError(f"steps must be a positive integer, got {steps!r}")
+        raise ConfigError(f"steps must be a positive integer, got {steps!r}")
     if init == "noise" and optimise == "rgb":
-        raise ValueError("init='noise' starts the positions from noise, so optimise must be 'xyz' or 'both', "
+        raise ConfigError("init='noise' starts the positions from noise, so optimise must be 'xyz' or 'both', "
                          "got optimise='rgb'")
     style_weight = _check_number("style_weight", style_weight)
     content_weight = _check_number("content_weight", content_weight)
     lr = (0.01 if optimizer == "adam" else 1.0) if lr is None else _check_number("lr", lr, positive=True)
     net = networks.load(_NETWORK, weights="random", seed=network_seed)
     if layer not in net.taps:
-        raise ValueError(f"layer must be one of {list(net.taps)}, got {layer!r}")
+        raise ConfigError(f"layer must be one of {list(net.taps)}, got {layer!r}")
     if len(content) < 3:
-        raise ValueError(f"content must have at least 3 points, got {len(content)}")
+        raise InputError(f"content must have at least 3 points, got {len(content)}")
     if len(style) < 1:
-        raise ValueError("style is empty")
+        raise InputError("style is empty")
 
     dtype = content.xyz.dtype
     device = content.xyz.device
@@ -306,43 +305,9 @@ def mazeika_transfer(
         return {"content": content_weight * L.content_loss(f, f_content),
                 "style": style_weight * mazeika_style_loss(loss, f, f_style)}
 
-    if optimizer == "lbfgs":
-        opt: torch.optim.Optimizer = torch.optim.LBFGS(params, lr=lr, max_iter=1, history_size=20,
-                                                       line_search_fn="strong_wolfe", tolerance_grad=0.0,
-                                                       tolerance_change=0.0)
-    else:
-        opt = torch.optim.Adam(params, lr=lr)
-
-    def closure() -> torch.Tensor:
-        opt.zero_grad()
-        total = sum(terms().values())
-        total.backward()
-        return total
-
     setup_seconds = time.perf_counter() - t_setup
-    t0 = time.perf_counter()
-    with torch.no_grad():
-        history = [float(sum(terms().values()))]
-    stop_reason = "steps"
-    step_seconds: list[float] = []
-    bar = tqdm(range(cfg.steps), desc="mazeika", disable=not progress, leave=False)
-    for _ in bar:
-        snapshot = [p.detach().clone() for p in params]
-        t_step = time.perf_counter()
-        opt.step(closure)
-        with torch.no_grad():
-            value = float(sum(terms().values()))
-        if not math.isfinite(value) or not all(torch.isfinite(p).all() for p in params):
-            stop_reason = "non-finite"
-            with torch.no_grad():
-                for p, v in zip(params, snapshot):
-                    p.copy_(v)
-            break
-        step_seconds.append(time.perf_counter() - t_step)
-        history.append(value)
-        bar.set_postfix(loss=f"{value:.4g}")
-    bar.close()
-    seconds = time.perf_counter() - t0
+    run = minimise(params, terms, steps=cfg.steps, optimizer=optimizer, lr=lr, progress=progress, desc="mazeika")
+    history, stop_reason, seconds, step_seconds = run.history, run.stop_reason, run.seconds, run.step_seconds
 
     with torch.no_grad():
         final = {k: float(v) for k, v in terms().items()}
@@ -360,15 +325,8 @@ def mazeika_transfer(
             xyz_out, nrm = content.xyz, content.normals
     result = PointCloud(xyz_out.detach(), nrm.detach(), rgb.detach())
 
-    config = StyleConfig(steps=cfg.steps, optimizer=optimizer, lr=lr, network=_NETWORK, weights="random",
-                         network_seed=network_seed, layers=[layer], content_layer=layer, style_weight=style_weight,
-                         content_weight=content_weight, palette_weight=0.0, offsets=move_xyz, seed=seed,
-                         style_scale=1.0, progress=progress,
-                         dtype="float64" if dtype == torch.float64 else "float32")
     info = {
         "method": "mazeika-whitehead-2018",
-        "config": cfg.to_dict(),
-        "config_note": "result.config holds the settings shared with stylize; info['config'] is authoritative",
         "content_points": n,
         "style_points": len(style),
         "style_points_used": len(s),
@@ -383,4 +341,4 @@ def mazeika_transfer(
         "pointstyle": __version__,
         "torch": torch.__version__,
     }
-    return StyleResult(result, history, config, seconds, setup_seconds, stop_reason, final, info)
+    return StyleResult(result, history, cfg, seconds, setup_seconds, stop_reason, final, info, method="mazeika")

@@ -39,19 +39,39 @@ from __future__ import annotations
 
 import math
 import time
-from typing import TYPE_CHECKING, Optional, Sequence
+from dataclasses import asdict, dataclass
+from typing import Any, Sequence
 
 import numpy as np
 import torch
 from torch import nn
-from tqdm.auto import tqdm
 
+from .._version import __version__
 from ..cloud import PointCloud
+from ..config import StyleResult
+from ..errors import ConfigError, InputTypeError
+from ..optim import minimise
 
-if TYPE_CHECKING:
-    from ..stylize import StyleResult
+__all__ = ["PSNetConfig", "PSNetTwoStream", "psnet_transfer", "psnet_losses"]
 
-__all__ = ["PSNetTwoStream", "psnet_transfer", "psnet_losses"]
+
+@dataclass(frozen=True)
+class PSNetConfig:
+    """Settings of one :func:`psnet_transfer` run (``result.config``); see its arguments."""
+
+    steps: int = 2000
+    lr: float = 0.01
+    content_weight: float = 1.0
+    style_weight: float = 1000.0
+    seed: int = 0
+    widths: tuple[int, ...] = (64, 128, 256, 512)
+    tol: float = 1e-7
+    layer: str = "color/fe1"
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["widths"] = list(self.widths)
+        return d
 
 
 class _FEStream(nn.Module):
@@ -63,7 +83,7 @@ class _FEStream(nn.Module):
         cin = in_channels
         for w in widths:
             if w < 2 or w % 2:
-                raise ValueError(f"widths must be even integers >= 2, got {list(widths)}")
+                raise ConfigError(f"widths must be even integers >= 2, got {list(widths)}")
             layers.append(nn.Linear(cin, w // 2))
             cin = w
         self.layers = nn.ModuleList(layers)
@@ -101,7 +121,7 @@ class PSNetTwoStream(nn.Module):
         super().__init__()
         self.widths = tuple(int(w) for w in widths)
         if not self.widths:
-            raise ValueError("widths must name at least one FE layer")
+            raise ConfigError("widths must name at least one FE layer")
         self.color = _FEStream(3, self.widths)
         self.xyz = _FEStream(3, self.widths)
         k = len(self.widths)
@@ -188,22 +208,19 @@ def psnet_transfer(
             between two steps (``stop_reason = "plateau"``); 0 disables it.
 
     Returns:
-        A :class:`pointstyle.stylize.StyleResult` with the content's xyz and
+        A :class:`pointstyle.StyleResult` with the content's xyz and
         normals and the new colours; ``info["network_init"] == "random"``.
     """
-    from .. import __version__
-    from ..stylize import StyleConfig, StyleResult
-
     t_setup = time.perf_counter()
     for name, value in (("content", content), ("style", style)):
         if not isinstance(value, PointCloud):
-            raise TypeError(f"{name} must be a PointCloud, got {type(value).__name__}")
+            raise InputTypeError(f"{name} must be a PointCloud, got {type(value).__name__}")
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
-        raise ValueError(f"steps must be a positive integer, got {steps!r}")
+        raise ConfigError(f"steps must be a positive integer, got {steps!r}")
     for name, v, positive in (("lr", lr, True), ("content_weight", content_weight, False),
                               ("style_weight", style_weight, False), ("tol", tol, False)):
         if not isinstance(v, (int, float)) or not math.isfinite(v) or (v <= 0 if positive else v < 0):
-            raise ValueError(f"{name} must be a {'positive' if positive else 'non-negative'} finite number, got {v!r}")
+            raise ConfigError(f"{name} must be a {'positive' if positive else 'non-negative'} finite number, got {v!r}")
     dtype, device = content.xyz.dtype, content.xyz.device
     net = PSNetTwoStream(widths, seed=seed).to(dtype=dtype, device=device)
     s = style.to(dtype=dtype, device=device)
@@ -219,45 +236,18 @@ def psnet_transfer(
         return {"content": content_weight * t["content"], "style": style_weight * t["style"]}
 
     setup_seconds = time.perf_counter() - t_setup
-    t0 = time.perf_counter()
-    with torch.no_grad():
-        history = [float(sum(terms().values()))]
-    stop_reason = "steps"
-    bar = tqdm(range(steps), desc="psnet", disable=not progress, leave=False)
-    for _ in bar:
-        snapshot = colour.detach().clone()
-        opt.zero_grad()
-        loss = sum(terms().values())
-        loss.backward()
-        opt.step()
-        with torch.no_grad():
-            value = float(sum(terms().values()))
-        if not math.isfinite(value) or not torch.isfinite(colour).all():
-            stop_reason = "non-finite"
-            with torch.no_grad():
-                colour.copy_(snapshot)
-            break
-        history.append(value)
-        bar.set_postfix(loss=f"{value:.4g}")
-        if tol > 0 and abs(history[-2] - value) < tol:
-            stop_reason = "plateau"
-            break
-    bar.close()
-    seconds = time.perf_counter() - t0
+    # PSNet's stopping rule: the loss changed by less than tol between two steps
+    run = minimise([colour], terms, steps=steps, optimizer="adam", lr=lr, tol=tol, patience=1,
+                   tol_mode="absolute", progress=progress, desc="psnet")
+    history, stop_reason, seconds = run.history, run.stop_reason, run.seconds
     with torch.no_grad():
         final = {k: float(v) for k, v in terms().items()}
         rgb = ((colour.clamp(-1, 1) + 1) / 2).clamp(0, 1)
     result = content.with_rgb(rgb)
-    config = StyleConfig(steps=steps, optimizer="adam", lr=lr, network="psnet-two-stream", weights="random",
-                         network_seed=seed, layers=["color/fe1"], content_layer="color/fe1",
-                         style_weight=style_weight, content_weight=content_weight, palette_weight=0.0, seed=seed,
-                         tol=tol, patience=1, progress=progress,
-                         dtype="float64" if dtype == torch.float64 else "float32")
+    config = PSNetConfig(steps=steps, lr=lr, content_weight=content_weight, style_weight=style_weight, seed=seed,
+                         widths=tuple(net.widths), tol=tol)
     info = {
         "method": "psnet-cao-2020 (colour transfer)",
-        "config": {"steps": steps, "lr": lr, "content_weight": content_weight, "style_weight": style_weight,
-                   "seed": seed, "widths": list(net.widths), "tol": tol, "layer": "color/fe1"},
-        "config_note": "result.config holds the settings shared with stylize; info['config'] is authoritative",
         "content_points": len(content),
         "style_points": len(style),
         "network": "psnet-two-stream",
@@ -267,4 +257,4 @@ def psnet_transfer(
         "pointstyle": __version__,
         "torch": torch.__version__,
     }
-    return StyleResult(result, history, config, seconds, setup_seconds, stop_reason, final, info)
+    return StyleResult(result, history, config, seconds, setup_seconds, stop_reason, final, info, method="psnet")

@@ -36,6 +36,8 @@ from typing import Any, Callable, Optional, Sequence, Union
 import numpy as np
 import torch
 
+from ..optim import minimise
+
 __all__ = [
     "load_vgg19",
     "vgg_features",
@@ -363,10 +365,8 @@ def gatys(
     elif int(max_evals) < 1:
         raise ValueError(f"max_evals must be a positive integer, got {max_evals}")
     x = x0.clone().requires_grad_(True)
-    opt = torch.optim.LBFGS([x], lr=1.0, max_iter=int(steps), max_eval=int(max_evals),
-                            tolerance_grad=0.0, tolerance_change=0.0, history_size=100,
-                            line_search_fn="strong_wolfe")
     w_l = 1.0 / len(STYLE_LAYERS)
+    evals = [0]
 
     def loss_fn() -> torch.Tensor:
         f = vgg_features(x, layers, pooling=pooling)
@@ -375,35 +375,19 @@ def gatys(
         for name in STYLE_LAYERS:
             n_l = f[name].shape[1]
             l_style = l_style + w_l * (_gram(f[name]) - a_grams[name]).pow(2).sum() / (4.0 * n_l ** 2)
-        return content_weight * l_content + style_weight * l_style
+        loss = content_weight * l_content + style_weight * l_style
+        if torch.is_grad_enabled():  # an evaluation of the line search (not the loop's own bookkeeping)
+            value = float(loss.detach())
+            if history is not None:
+                history.append(value)
+            if callback is not None:
+                callback(evals[0], value)
+            evals[0] += 1
+        return loss
 
-    evals = [0]
-    best_value = [float("inf")]
-    best = [x0]
-
-    class _NonFinite(RuntimeError):
-        pass
-
-    def closure() -> torch.Tensor:
-        opt.zero_grad()
-        loss = loss_fn()
-        value = float(loss.detach())
-        if not np.isfinite(value):
-            raise _NonFinite
-        if value < best_value[0]:
-            best_value[0] = value
-            best[0] = x.detach().clone()
-        loss.backward()
-        if history is not None:
-            history.append(value)
-        if callback is not None:
-            callback(evals[0], value)
-        evals[0] += 1
-        return loss.detach()
-
-    try:
-        opt.step(closure)
-        final = x.detach()
-    except _NonFinite:
-        final = best[0]  # a loss went NaN / inf: keep the lowest-loss image evaluated so far
+    # one L-BFGS run of `steps` iterations (memory 100); on a NaN / inf loss the
+    # lowest-loss image evaluated so far is kept
+    minimise([x], loss_fn, steps=1, optimizer="lbfgs", lbfgs_iter=int(steps), max_eval=int(max_evals),
+             history_size=100, lbfgs_restarts=False, keep_best=True)
+    final = x.detach()
     return final.clamp(0.0, 1.0).cpu().numpy()

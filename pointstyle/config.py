@@ -1,0 +1,252 @@
+"""The settings of a run and what it returns: :class:`StyleConfig` and :class:`StyleResult`.
+
+Both are plain data: they import nothing of the optimiser, the methods or the
+baselines, so any module can use them without an import circle.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Literal, Optional, get_args
+
+from .cloud import PointCloud
+from .errors import ConfigError, UnknownSettingError
+
+__all__ = ["StyleConfig", "StyleResult", "LOSSES", "Loss", "Optimizer", "Weights", "DType"]
+
+#: style losses understood by ``StyleConfig.style_loss``
+Loss = Literal["gram", "swd", "gram+swd", "nnfm"]
+LOSSES: tuple[str, ...] = get_args(Loss)
+Optimizer = Literal["lbfgs", "adam"]
+Weights = Literal["random", "trained"]
+DType = Literal["float32", "float64"]
+
+
+def _is_int(v: Any) -> bool:
+    return not isinstance(v, bool) and isinstance(v, int)
+
+
+@dataclass(frozen=True)
+class StyleConfig:
+    """Settings of one style transfer run (saved beside its outputs).
+
+    Checked on construction (a bad value raises :class:`~pointstyle.errors.ConfigError`
+    naming the field) and frozen: change one with :meth:`replace`
+    (``cfg.replace(steps=300)``) or :func:`dataclasses.replace`.
+    """
+
+    steps: int = 150
+    """Optimiser iterations at most (one L-BFGS iteration, or one Adam step, each)."""
+    optimizer: Optimizer = "lbfgs"
+    """``"lbfgs"`` (strong-Wolfe line search) or ``"adam"``."""
+    lbfgs_iter: int = 1
+    """L-BFGS iterations per step."""
+    lr: Optional[float] = None
+    """Learning rate; default 1.0 for L-BFGS, 0.05 for Adam."""
+    network: str = "local"
+    """Registered network name (see ``pointstyle.networks.available()``). The default is the
+    tangent-frame ``local`` network with the weights the library trained
+    (``networks/weights/local.json``); ``"patch"`` is the same stencil pyramid with no weights."""
+    weights: Optional[Weights] = None
+    """``None``: the trained weights for a network that has them (``local``, ``pointnet-mw``),
+    none for ``patch``; ``"trained"``: the weights of ``weights_dir`` or those shipped in
+    ``networks/weights/`` (sha256 checked on loading); ``"random"``: the same architecture with
+    a deterministic seeded initialisation (untrained, for ablations)."""
+    weights_dir: Optional[str] = None
+    """Folder of trained weights (``<network>.pt`` and its card ``<network>.json``, e.g. from
+    ``pointstyle networks train NAME --out DIR``); default the package's own."""
+    network_options: Optional[dict] = None
+    """Architecture arguments of the network (e.g. ``{"channels": [8, 16, 16, 32, 32]}`` for a
+    narrower ``local`` network with random weights); with trained weights they must agree with
+    the card."""
+    network_seed: int = 0
+    """Seed of the network's random initialisation."""
+    layers: Optional[tuple[str, ...]] = None
+    """Taps whose features are matched to the style; default every per-point tap."""
+    style_loss: Loss = "swd"
+    """Loss between result and style features at each tap: ``"swd"`` (sliced Wasserstein: the whole
+    feature distribution, Heitz et al. 2021; best on photographs), ``"gram"`` (Gatys: Gram matrices;
+    best on regular periodic patterns such as stripes, use it with ``palette_weight=1``),
+    ``"gram+swd"`` (both) or ``"nnfm"`` (nearest-neighbour feature matching)."""
+    style_weight: float = 1.0
+    """Weight of the style term. Each tap's loss is divided by the style's own scale at that tap
+    (mean squared Gram entry, or mean squared projected feature), so taps weigh alike."""
+    palette_weight: float = 16.0
+    """Weight of a palette term: sliced Wasserstein distance between result and style colours. High
+    (16) by default: with ``style_loss="swd"`` it removes off-palette specks that the patch
+    distributions alone allow (``benchmarks/results/quality.md``)."""
+    projections: int = 64
+    """Random directions of the sliced Wasserstein losses (fixed by ``seed``)."""
+    resample_every: int = 10
+    """With L-BFGS and ``style_loss="swd"``: draw new directions every this many steps (0: never).
+    With Adam they are redrawn every step."""
+    content_weight: float = 0.0
+    """Weight of the content term: feature MSE to the original content at ``content_layer``,
+    divided by the mean square of those features."""
+    content_layer: Optional[str] = None
+    """Tap of the content term; default the deepest per-point tap."""
+    smooth_weight: float = 0.0
+    """Weight of a colour smoothness term (mean squared colour difference to the k nearest neighbours)."""
+    style_scale: float = 2.5
+    """How large the style appears on the surface: the style's bounding-box diagonal relative to the
+    content's. Larger values give a larger pattern."""
+    colour_levels: tuple[int, ...] = (1, 2, 3, 4)
+    """Levels of the colour field with free variables (level ``l``: one RGB node per voxel of
+    ``spacing * 2**l``; 0 is one per point). Dropping 0 forbids per-point speckle."""
+    offsets: bool = False
+    """Also optimise a per-point offset (geometry style). Use it with ``network="patch"``: the
+    trained network's features also answer to the geometry, and with free offsets it converged
+    more slowly (``benchmarks/results/baselines_offsets_local.md``)."""
+    offset_smooth_weight: float = 10.0
+    """Weight of the offset smoothness term (offsets minus their neighbours' mean, in units of the spacing)."""
+    offset_limit: float = 0.05
+    """Largest offset length, as a fraction of the content's bounding-box diagonal (a tanh of the length)."""
+    max_style_points: int = 120_000
+    """Style points kept after resampling; a larger style is cropped to a patch of this size."""
+    seed: int = 0
+    """Seed of everything random in the run."""
+    tol: float = 1e-4
+    """Plateau: stop when the loss improved by less than this fraction over ``patience`` steps."""
+    patience: int = 5
+    """Steps of the plateau window."""
+    dtype: DType = "float32"
+    """``"float32"`` or ``"float64"``."""
+    progress: bool = True
+    """Show a tqdm progress bar with the loss."""
+
+    def __post_init__(self) -> None:
+        # normalise sequences to tuples (the config is frozen and hashable in spirit)
+        if self.layers is not None:
+            if isinstance(self.layers, str):
+                raise ConfigError(f"layers must be a list of tap names, got the string {self.layers!r}")
+            object.__setattr__(self, "layers", tuple(self.layers))
+        try:
+            levels = tuple(self.colour_levels)
+        except TypeError:
+            raise ConfigError(f"colour_levels must be a list of levels >= 0, got {self.colour_levels!r}") from None
+        object.__setattr__(self, "colour_levels", levels)
+        self.validate()
+
+    def validate(self) -> None:
+        """Check every field (done on construction); raises :class:`ConfigError` naming the field."""
+        from . import networks
+
+        def choice(name: str, options: tuple) -> None:
+            v = getattr(self, name)
+            if v not in options:
+                raise ConfigError(f"{name} must be one of {', '.join(repr(o) for o in options)}; got {v!r}")
+
+        if not _is_int(self.steps) or self.steps < 1:
+            raise ConfigError(f"steps must be an integer >= 1, got {self.steps!r}")
+        choice("optimizer", get_args(Optimizer))
+        choice("network", tuple(networks.available()))
+        choice("weights", (None,) + get_args(Weights))
+        choice("style_loss", LOSSES)
+        choice("dtype", get_args(DType))
+        if self.network_options is not None and not isinstance(self.network_options, dict):
+            raise ConfigError(f"network_options must be a dict of architecture arguments, got "
+                              f"{type(self.network_options).__name__}")
+        if self.weights_dir is not None and not Path(self.weights_dir).is_dir():
+            raise ConfigError(f"weights_dir: {self.weights_dir!r} is not a folder")
+        for name in ("style_scale", "offset_limit"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (v > 0 and math.isfinite(v)):
+                raise ConfigError(f"{name} must be a positive finite number, got {v!r}")
+        for name in ("style_weight", "content_weight", "smooth_weight", "offset_smooth_weight", "palette_weight",
+                     "tol"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (v >= 0 and math.isfinite(v)):
+                raise ConfigError(f"{name} must be a non-negative finite number, got {v!r}")
+        if self.lr is not None and (isinstance(self.lr, bool) or not isinstance(self.lr, (int, float))
+                                    or not (self.lr > 0 and math.isfinite(self.lr))):
+            raise ConfigError(f"lr must be a positive finite number or None, got {self.lr!r}")
+        for name, least in (("lbfgs_iter", 1), ("projections", 1), ("resample_every", 0), ("patience", 1),
+                            ("max_style_points", 16), ("seed", 0), ("network_seed", 0)):
+            v = getattr(self, name)
+            if not _is_int(v) or v < least:
+                raise ConfigError(f"{name} must be an integer >= {least}, got {v!r}")
+        levels = list(self.colour_levels)
+        if not levels or any(not _is_int(v) or v < 0 for v in levels):
+            raise ConfigError(f"colour_levels must be a non-empty list of levels >= 0, got {levels}")
+        if self.layers is not None and (not self.layers or not all(isinstance(t, str) for t in self.layers)):
+            raise ConfigError(f"layers must be a non-empty list of tap names or None, got {list(self.layers)}")
+        if self.content_layer is not None and not isinstance(self.content_layer, str):
+            raise ConfigError(f"content_layer must be a tap name or None, got {self.content_layer!r}")
+
+    def replace(self, **changes: Any) -> "StyleConfig":
+        """A copy with some fields changed (checked like a new config)."""
+        unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
+        if unknown:
+            raise UnknownSettingError(f"StyleConfig has no field(s) {sorted(unknown)}")
+        return dataclasses.replace(self, **changes)
+
+    def resolved_weights(self) -> str:
+        """``weights``, with ``None`` read as ``"trained"`` for a network that has weights."""
+        from . import networks
+
+        if self.weights is not None:
+            return self.weights
+        return "trained" if self.network in networks.trainable() else "random"
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fields as JSON-ready values (tuples as lists)."""
+        d = asdict(self)
+        for k, v in d.items():
+            if isinstance(v, tuple):
+                d[k] = list(v)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "StyleConfig":
+        """The inverse of :meth:`to_dict`; unknown keys raise :class:`ConfigError`."""
+        unknown = set(d) - {f.name for f in dataclasses.fields(cls)}
+        if unknown:
+            raise UnknownSettingError(f"StyleConfig has no field(s) {sorted(unknown)}")
+        return cls(**d)
+
+
+@dataclass
+class StyleResult:
+    """What :func:`pointstyle.stylize` returns, for every method.
+
+    Attributes:
+        cloud: the stylised cloud, in the content's original coordinates, every
+            content point in order.
+        history: total loss before the first step, then after each step (empty
+            for a closed-form method).
+        config: the settings the method ran with: a :class:`StyleConfig` for
+            ``method="pointstyle"``, the baseline's own config dataclass otherwise.
+        seconds: wall time of the optimisation (``setup_seconds`` before it).
+        stop_reason: ``"steps"``, ``"plateau"``, ``"non-finite"``, ``"interrupted"``
+            or ``"closed-form"``.
+        losses: final value of each loss term.
+        info: sizes, spacing, network description, versions.
+        method: the registered method that made it.
+    """
+
+    cloud: PointCloud
+    history: list[float]
+    config: Any
+    seconds: float
+    setup_seconds: float
+    stop_reason: str
+    losses: dict[str, float] = field(default_factory=dict)
+    info: dict[str, Any] = field(default_factory=dict)
+    method: str = "pointstyle"
+
+    @property
+    def steps(self) -> int:
+        """Entries of :attr:`history` (steps taken + 1 for an iterative method)."""
+        return len(self.history)
+
+    def summary(self) -> dict[str, Any]:
+        """Everything but the cloud, JSON-ready (written beside a result)."""
+        cfg = self.config.to_dict() if hasattr(self.config, "to_dict") else (
+            asdict(self.config) if dataclasses.is_dataclass(self.config) else self.config)
+        return {"method": self.method, "steps": self.steps, "seconds": self.seconds,
+                "setup_seconds": self.setup_seconds, "stop_reason": self.stop_reason,
+                "final_loss": self.history[-1] if self.history else None, "losses": self.losses,
+                "history": self.history, "config": cfg, "info": self.info}

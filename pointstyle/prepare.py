@@ -1,0 +1,138 @@
+"""Getting clouds ready for a run: a common frame, and the style laid out like the content.
+
+- :func:`normalise_cloud`: centre on the bounding-box centre and scale to unit
+  diagonal, computed in float64 *before* the cast to the run's dtype, so that a
+  cloud far from the origin (coordinates of 1e6 or 1e9, as scans have) keeps its
+  shape; the returned centre and scale restore it.
+- :func:`prepare_style`: the style scaled by ``style_scale`` and resampled to the
+  content's spacing and sampling pattern.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import torch
+
+from . import geometry
+from .cloud import PointCloud
+from .errors import InputError
+
+__all__ = ["normalise_cloud", "sampling_regularity", "prepare_style", "is_flat", "resample_flat"]
+
+
+def normalise_cloud(cloud: PointCloud, dtype: torch.dtype = torch.float32
+                    ) -> tuple[PointCloud, torch.Tensor, torch.Tensor]:
+    """The cloud centred and scaled to unit bounding-box diagonal, in ``dtype``.
+
+    The centring is done in float64 whatever ``dtype`` is, so large coordinates
+    lose no precision before the cast.
+
+    Returns:
+        ``(normalised cloud, centre (3,) float64, scale () float64)`` with
+        ``xyz = xyz_n * scale + centre``.
+
+    Raises:
+        InputError: all points coincide.
+    """
+    x64 = cloud.xyz.detach().double()
+    lo, hi = x64.min(0).values, x64.max(0).values
+    centre = (lo + hi) / 2
+    scale = (hi - lo).norm()
+    if not float(scale) > 0:
+        raise InputError(f"the cloud's {len(cloud)} points all coincide: its extent is zero")
+    xyz = ((x64 - centre) / scale).to(dtype)
+    return PointCloud(xyz, cloud.normals.to(dtype), cloud.rgb.to(dtype)), centre, scale
+
+
+def sampling_regularity(xyz: torch.Tensor) -> float:
+    """Median nearest-neighbour distance over :func:`geometry.point_spacing`:
+    about 1.0 for a regular grid, about 0.5 for a uniform random (Poisson) sample."""
+    x = xyz.detach().cpu().double().numpy()
+    d, _ = geometry.knn(x, x, 1, exclude_self=True)
+    return float(np.median(d) / geometry.point_spacing(x))
+
+
+def prepare_style(style: PointCloud, spacing: float, style_scale: float, max_points: int, seed: int = 0,
+                  regularity: float = 0.5) -> PointCloud:
+    """Scale a style to unit diagonal times ``style_scale`` and resample it to the
+    content's spacing *and sampling pattern*.
+
+    The network's features depend on how points are laid out, not only on how
+    dense they are: a kernel reads a regular pixel grid differently from a
+    random surface sample, and matching a grid's statistics on a random sample
+    drives the optimiser to per-point speckle. So a style denser than the content
+    is first voxel-averaged at a third of the spacing (anti-aliasing), then
+    resampled to the content's density: kept as a grid at the spacing when the
+    content is regular (``regularity`` above 0.8, see :func:`sampling_regularity`),
+    else as a uniform random subset, like the content. A style larger than
+    ``max_points`` after that is cropped to the patch of ``max_points`` points
+    nearest its centre (style statistics are stationary, so a patch keeps them).
+    """
+    xyz, _, _ = geometry.normalise(style.xyz.double())
+    xyz = xyz * style_scale
+    s = PointCloud(xyz, style.normals.double(), style.rgb.double())
+
+    def voxel(cloud: PointCloud, size: float) -> PointCloud:
+        pcd = cloud.to_open3d().voxel_down_sample(size)
+        return PointCloud.create(np.asarray(pcd.points), np.asarray(pcd.normals), np.asarray(pcd.colors).clip(0, 1),
+                                 dtype=torch.float64)
+
+    h_s = geometry.point_spacing(s.xyz) if len(s) > 2 else spacing
+    if h_s > 1.1 * spacing and is_flat(s):
+        # a coarse image: interpolate it (linearly, on its own plane) at the content's
+        # density, on a grid or at uniform random positions like the content
+        s = resample_flat(s, spacing, regular=regularity > 0.8, seed=seed)
+        h_s = spacing
+    elif h_s > 1.1 * spacing:
+        warnings.warn(f"the style is sparser than the content ({h_s / spacing:.2f} content spacings between "
+                      "points at this style_scale); its pattern is seen through zero padding. Use a denser "
+                      "style or a larger style_scale", stacklevel=5)  # the caller of stylize()
+    if h_s < 0.9 * spacing:
+        if regularity > 0.8:
+            s = voxel(s, spacing)
+        else:
+            if h_s < spacing / 3:
+                s = voxel(s, spacing / 3)
+                h_s = geometry.point_spacing(s.xyz)
+            keep = int(round(len(s) * (h_s / spacing) ** 2))
+            s = s.subsample(max(keep, 16), seed=seed)
+    if len(s) > max_points:
+        centre = s.xyz.mean(0, keepdim=True).numpy()
+        _, idx = geometry.knn(centre, s.xyz.numpy(), max_points)
+        idx = torch.from_numpy(np.sort(idx[0]))
+        s = PointCloud(s.xyz[idx], s.normals[idx], s.rgb[idx])
+    return s
+
+
+def is_flat(cloud: PointCloud) -> bool:
+    """True for a planar cloud at constant z facing +z (an image read as a cloud)."""
+    z = cloud.xyz[:, 2]
+    extent = float((cloud.xyz.max(0).values - cloud.xyz.min(0).values).max())
+    return bool(float(z.max() - z.min()) <= 1e-6 * max(extent, 1e-12) and (cloud.normals[:, 2] > 0.99).all())
+
+
+def resample_flat(cloud: PointCloud, pitch: float, *, regular: bool, seed: int = 0) -> PointCloud:
+    """A flat (z = const) cloud resampled at ``pitch**2`` area per point, on a grid or at
+    uniform random positions, its colours interpolated linearly."""
+    from scipy.interpolate import LinearNDInterpolator, NearestNDInterpolator
+
+    xy = cloud.xyz[:, :2].double().numpy()
+    rgb = cloud.rgb.double().numpy()
+    lo, hi = xy.min(0), xy.max(0)
+    if regular:
+        mx, my = np.meshgrid(np.arange(lo[0], hi[0] + 1e-12, pitch), np.arange(lo[1], hi[1] + 1e-12, pitch))
+        q = np.stack([mx.ravel(), my.ravel()], 1)
+    else:
+        n = max(16, int(round(float(np.prod(hi - lo)) / pitch ** 2)))
+        q = lo + np.random.default_rng(seed).random((n, 2)) * (hi - lo)
+    col = LinearNDInterpolator(xy, rgb)(q)
+    bad = ~np.isfinite(col).all(1)
+    if bad.any():
+        col[bad] = NearestNDInterpolator(xy, rgb)(q[bad])
+    z = np.full((len(q), 1), float(cloud.xyz[0, 2]))
+    normals = np.tile(cloud.normals[:1].double().numpy(), (len(q), 1))
+    return PointCloud.create(np.concatenate([q, z], 1), normals, col.clip(0, 1), dtype=torch.float64)
+
+

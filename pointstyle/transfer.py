@@ -1,0 +1,251 @@
+"""pointstyle's own method: give a content cloud the look of a style.
+
+:func:`transfer` optimises the content's colours (a multi-resolution colour
+field, kept in [0, 1] by a penalty) and, with ``offsets=True``, per-point
+offsets, so that the distributions of a point network's features at selected
+taps (by default the library's trained ``local`` network; sliced Wasserstein,
+Gram or nearest-neighbour losses) match the style's, optionally keeping the
+content's own features at one tap.
+
+Both clouds are first brought to a common scale (:mod:`pointstyle.prepare`):
+each to unit bounding-box diagonal, the style then multiplied by
+``style_scale`` and resampled to the content's point spacing, so one kernel unit
+means the same length on both. Neighbourhoods and kernel weights depend on
+positions only and are computed once when only colours move. The loop is
+:func:`pointstyle.optim.minimise`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from typing import Any, Optional
+
+import numpy as np
+import torch
+
+from . import geometry
+from ._version import __version__
+from .cloud import PointCloud
+from .colour_field import ColourField
+from .config import LOSSES, StyleConfig, StyleResult
+from .errors import ConfigError, InputError
+from .optim import minimise
+from .prepare import normalise_cloud, prepare_style, sampling_regularity
+
+__all__ = ["transfer", "style_term", "bounded_offsets"]
+
+
+class _Normalised(torch.nn.Module):
+    def __init__(self, loss: torch.nn.Module, scale: float) -> None:
+        super().__init__()
+        self.loss = loss
+        self.scale = max(scale, 1e-12)
+
+    def forward(self, features: torch.Tensor) -> torch.Tensor:
+        return self.loss(features) / self.scale
+
+
+class _Sum(torch.nn.Module):
+    def __init__(self, *losses: torch.nn.Module) -> None:
+        super().__init__()
+        self.losses = torch.nn.ModuleList(losses)
+
+    def forward(self, features: torch.Tensor) -> torch.Tensor:
+        out = self.losses[0](features)
+        for loss in self.losses[1:]:
+            out = out + loss(features)
+        return out
+
+
+def style_term(kind: str, style_features: torch.Tensor, cfg: StyleConfig, round_: int = 0,
+               n: Optional[int] = None) -> torch.nn.Module:
+    """A style loss against fixed style features, divided by the style's own scale
+    (mean squared Gram entry, or mean squared feature), so taps weigh alike.
+
+    Args:
+        kind: one of :data:`pointstyle.config.LOSSES`.
+        style_features: ``(M, C)`` features of the style at one tap.
+        cfg: the run's settings (projections, seed, optimizer).
+        round_: index of the slice draw (sliced Wasserstein directions change with it).
+        n: rows of the result's features (sliced Wasserstein to a size, with L-BFGS).
+    """
+    from .losses import GramLoss, NNFMLoss, SlicedWassersteinLoss, SlicedWassersteinToSize
+
+    if kind == "gram":
+        loss = GramLoss(style_features)
+        return _Normalised(loss, float((loss.target ** 2).mean()))
+    if kind == "swd":
+        seed = cfg.seed + 7919 * round_
+        if cfg.optimizer == "adam" or n is None:
+            sw: torch.nn.Module = SlicedWassersteinLoss(style_features, projections=cfg.projections, seed=seed,
+                                                        resample=cfg.optimizer == "adam")
+        else:
+            sw = SlicedWassersteinToSize(style_features, n, projections=cfg.projections, seed=seed)
+        return _Normalised(sw, float((style_features ** 2).mean()))
+    if kind == "nnfm":
+        return _Normalised(NNFMLoss(style_features), 1.0)
+    if kind == "gram+swd":
+        return _Sum(style_term("gram", style_features, cfg, round_, n), style_term("swd", style_features, cfg, round_, n))
+    raise ConfigError(f"style_loss must be one of {LOSSES}, got {kind!r}")
+
+
+def bounded_offsets(raw: torch.Tensor, limit: float) -> torch.Tensor:
+    """Offsets whose length is ``limit * tanh(|raw| / limit)`` < ``limit``, along ``raw``
+    (smooth at 0: ``|raw|`` is computed with a tiny floor)."""
+    length = torch.sqrt((raw ** 2).sum(-1, keepdim=True) + (1e-6 * limit) ** 2)
+    return raw * (limit * torch.tanh(length / limit) / length)
+
+
+def _neighbour_mean_sq(values: torch.Tensor, nbr: torch.Tensor) -> torch.Tensor:
+    return ((values[:, None, :] - values[nbr]) ** 2).sum(-1).mean()
+
+
+def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig) -> StyleResult:
+    """Run pointstyle's optimiser (see the module docstring); ``stylize(method="pointstyle")``.
+
+    Args:
+        content: the cloud to stylise.
+        style: the style as a cloud (an image already read as a flat cloud).
+        cfg: the settings.
+
+    Returns:
+        A :class:`StyleResult`. When only colours move, ``result.cloud.xyz`` *is*
+        the content's positions, bit for bit.
+
+    Raises:
+        InputError: too few points, a style with too few points at this scale.
+        ConfigError: a layer or content layer that is not a tap of the network.
+    """
+    from . import networks
+
+    dtype = torch.float64 if cfg.dtype == "float64" else torch.float32
+    t_setup = time.perf_counter()
+    torch.manual_seed(cfg.seed)
+    net = networks.load(cfg.network, weights=cfg.resolved_weights(), seed=cfg.network_seed,
+                        weights_dir=cfg.weights_dir, **(cfg.network_options or {})).to(dtype)
+    least = max(net.k, 3)
+    for name, cloud in (("content", content), ("style", style)):
+        if len(cloud) < least:
+            raise InputError(f"{name} has {len(cloud)} point(s); the {cfg.network!r} network needs at least {least}")
+    if cfg.offsets and not net.moves_positions:
+        raise ConfigError(f"offsets=True needs a network whose features answer to positions; {cfg.network!r} "
+                          "reads colours only")
+    layers = net.style_layers(cfg.layers)
+    per_point = net.per_point_taps()
+    content_layer = cfg.content_layer or per_point[-1]
+    if content_layer not in net.taps:
+        raise ConfigError(f"content_layer: {content_layer!r} is not a tap of {cfg.network!r}; taps are "
+                          f"{list(net.taps)}")
+
+    c, centre, scale = normalise_cloud(content, dtype)
+    h = geometry.point_spacing(c.xyz)
+    regularity = sampling_regularity(c.xyz)
+    s = prepare_style(style, h, cfg.style_scale, cfg.max_style_points, cfg.seed, regularity).to(dtype=dtype)
+    if len(s) < net.k:
+        raise InputError(f"style has {len(s)} point(s) after resampling to the content's spacing; "
+                         f"increase style_scale or use a larger style")
+    nb_c = net.prepare(c, spacing=h)
+    nb_s = net.prepare(s, spacing=h)
+    with torch.no_grad():
+        f_s = net(s.xyz, s.normals, s.rgb, nb_s)
+        f_c = net(c.xyz, c.normals, c.rgb, nb_c)
+
+    def make_terms(round_: int) -> tuple[dict[str, torch.nn.Module], Optional[torch.nn.Module]]:
+        st = {name: style_term(cfg.style_loss, f_s[name], cfg, round_, len(f_c[name])) for name in layers}
+        pal = style_term("swd", s.rgb, cfg, round_, len(c)) if cfg.palette_weight > 0 else None
+        return st, pal
+
+    state = {"round": 0}
+    style_terms, palette = make_terms(0)
+    content_target = f_c[content_layer]
+    content_norm = float((content_target ** 2).mean().clamp_min(1e-12))
+    cache = net.precompute(c.xyz, nb_c) if not cfg.offsets else {}
+    nbr = None
+    if cfg.smooth_weight > 0 or cfg.offsets:
+        x_np = c.xyz.double().numpy()
+        nbr = torch.from_numpy(geometry.knn(x_np, x_np, 8, exclude_self=True)[1])
+
+    field_ = ColourField(c.xyz, c.rgb, h, cfg.colour_levels)
+    params = list(field_.parameters())
+    raw_offsets = None
+    limit = cfg.offset_limit  # content diagonal is 1 after normalising
+    if cfg.offsets:
+        raw_offsets = torch.zeros_like(c.xyz, requires_grad=True)
+        params.append(raw_offsets)
+
+    def terms() -> dict[str, torch.Tensor]:
+        rgb = field_()
+        xyz = c.xyz if raw_offsets is None else c.xyz + bounded_offsets(raw_offsets, limit)
+        feats = net(xyz, c.normals, rgb, nb_c, **cache)
+        out = {"range": 100.0 * ColourField.range_penalty(rgb)}
+        for name in layers:
+            out[f"style/{name}"] = cfg.style_weight * style_terms[name](feats[name])
+        if palette is not None:
+            out["palette"] = cfg.palette_weight * palette(rgb)
+        if cfg.content_weight > 0:
+            out["content"] = cfg.content_weight * ((feats[content_layer] - content_target) ** 2).mean() / content_norm
+        if cfg.smooth_weight > 0 and nbr is not None:
+            out["smooth"] = cfg.smooth_weight * _neighbour_mean_sq(rgb, nbr)
+        if raw_offsets is not None and nbr is not None:
+            off = (xyz - c.xyz) / h
+            out["offset_smooth"] = cfg.offset_smooth_weight * ((off - off[nbr].mean(1)) ** 2).sum(-1).mean()
+        return out
+
+    def refresh(step: int) -> bool:
+        # new random slices every resample_every steps (L-BFGS): the sliced Wasserstein
+        # estimate stays unbiased over the run; the optimiser restarts on the new objective
+        nonlocal style_terms, palette
+        if not (cfg.optimizer == "lbfgs" and "swd" in cfg.style_loss and cfg.resample_every
+                and step % cfg.resample_every == 0):
+            return False
+        state["round"] += 1
+        style_terms, palette = make_terms(state["round"])
+        return True
+
+    schedule = None
+    if cfg.optimizer == "adam":  # cosine decay to a tenth: the stochastic slices then settle
+        schedule = lambda i: 0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(i, cfg.steps) / cfg.steps))  # noqa: E731
+
+    setup_seconds = time.perf_counter() - t_setup
+    run = minimise(params, terms, steps=cfg.steps, optimizer=cfg.optimizer, lr=cfg.lr, lbfgs_iter=cfg.lbfgs_iter,
+                   tol=cfg.tol, patience=cfg.patience, schedule=schedule, refresh=refresh, progress=cfg.progress,
+                   desc="stylize")
+    # the result's dtype: the wider of the content's and the run's, so positions that did not
+    # move come back bit for bit
+    out_dtype = torch.float64 if torch.float64 in (dtype, content.xyz.dtype) else content.xyz.dtype
+    with torch.no_grad():
+        final = {k: float(v) for k, v in terms().items()}
+        rgb = field_().clamp(0, 1).to(out_dtype)
+        if raw_offsets is None:
+            xyz, normals = content.xyz.to(out_dtype), content.normals.to(out_dtype)
+        else:  # in float64: large coordinates keep their precision
+            moved = bounded_offsets(raw_offsets, limit).double() * scale
+            xyz = (content.xyz.double() + moved).to(out_dtype)
+            normals = torch.from_numpy(geometry.estimate_normals(xyz.double().numpy())).to(out_dtype)
+            flip = (normals * content.normals.to(out_dtype)).sum(1) < 0
+            normals[flip] = -normals[flip]
+    result_cloud = PointCloud(xyz.detach(), normals.detach(), rgb.detach())
+    if run.stop_reason == "non-finite" and len(run.history) <= 1:
+        warnings.warn("the loss was not finite at the first step; the content is returned unchanged", stacklevel=3)
+    info: dict[str, Any] = {
+        "content_points": len(c),
+        "style_points": len(s),
+        "spacing": h,
+        "content_regularity": regularity,
+        "network": cfg.network,
+        "network_init": net.init,
+        "network_config": net.config,
+        "weights_sha256": net.weights_sha256,
+        "layers": layers,
+        "content_layer": content_layer,
+        "optimizer_resets": run.resets,
+        "evaluations": run.evaluations,
+        "step_seconds_median": float(np.median(run.step_seconds)) if run.step_seconds else None,
+        "free_colour_variables": field_.n_free,
+        "pointstyle": __version__,
+        "torch": torch.__version__,
+    }
+    return StyleResult(result_cloud, run.history, cfg, run.seconds, setup_seconds, run.stop_reason, final, info,
+                       method="pointstyle")
