@@ -20,7 +20,6 @@ from skimage.color import lab2rgb, rgb2lab
 from pointstyle import PointCloud
 from pointstyle.baselines import reinhard
 from pointstyle.metrics import (
-    _orthonormal_directions,
     content_preservation,
     evaluate,
     lab,
@@ -32,6 +31,7 @@ from pointstyle.metrics import (
     texture_distance,
     variogram,
 )
+from pointstyle.metrics.colour import _orthonormal_directions
 
 LAGS = (1, 2, 4, 8, 16)
 
