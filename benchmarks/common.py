@@ -22,21 +22,21 @@ def git_commit() -> str | None:
 
 def machine() -> dict[str, Any]:
     """The bench suite's machine description, plus the commit, the memory and the device."""
-    from pointstyle.bench import _machine
+    from pointstyle.bench import machine_info
 
     mem = None
     try:
         mem = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2 ** 30
     except (ValueError, OSError):
         pass
-    return {"commit": git_commit(), **_machine(), "memory_gib": mem, "device": "cpu"}
+    return {"commit": git_commit(), **machine_info(), "memory_gib": mem, "device": "cpu"}
 
 
 def peak_rss_gib() -> float:
     """Peak resident memory of this process so far, GiB (``VmHWM``; ``ru_maxrss`` survives exec on Linux)."""
-    from pointstyle.bench import _peak_rss_gib
+    from pointstyle.bench import peak_rss_gib as _peak
 
-    return _peak_rss_gib()
+    return _peak()
 
 
 def write_json(name: str, data: dict[str, Any]) -> Path:

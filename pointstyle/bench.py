@@ -45,7 +45,8 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-__all__ = ["METHODS", "SUITES", "Suite", "pairs", "smooth_colours", "classify", "run_suite", "pareto_front"]
+__all__ = ["METHODS", "SUITES", "Suite", "pairs", "smooth_colours", "classify", "run_suite", "pareto_front",
+           "machine_info", "peak_rss_gib"]
 
 NOISE_SPHERE_BOUND = 0.05
 """A result whose Chamfer distance to the content exceeds this fraction of the content's diagonal is a noise sphere."""
@@ -280,13 +281,13 @@ def run_spec(spec: dict[str, Any], *, score: bool = True) -> dict[str, Any]:
     rec = _record(spec, seconds=seconds, setup_seconds=r.setup_seconds, steps_run=max(r.steps - 1, 0),
                   step_seconds=r.info.get("step_seconds_median"),
                   stages={k: r.info[k] for k in ("projection", "tsne", "nst", "readback") if k in r.info},
-                  status=classify(content, r.cloud, r.history), peak_rss_gib=_peak_rss_gib())
+                  status=classify(content, r.cloud, r.history), peak_rss_gib=peak_rss_gib())
     if score and rec["status"] != "nan":
         rec.update(_score(content, style, r, views=spec["experiment"] == "accuracy"))
     return rec
 
 
-def _peak_rss_gib() -> float:
+def peak_rss_gib() -> float:
     """Peak resident memory of this process, GiB: ``VmHWM`` of ``/proc/self/status`` where there is one.
 
     Not ``ru_maxrss``: on Linux that survives ``exec``, so a worker started by a
@@ -482,7 +483,7 @@ def report(out: Path, name: str, suite: Suite) -> dict[str, Any]:
     plot_scaling(scaling, out / "scaling.png")
     plot_stability(stability, {m: [r.get("texture_ratio") for r in rs] for m, rs in stab.items()},
                    out / "stability.png")
-    summary = {"suite": name, "config": dataclasses.asdict(suite), "machine": _machine(),
+    summary = {"suite": name, "config": dataclasses.asdict(suite), "machine": machine_info(),
                "accuracy": accuracy, "scaling": scaling, "stability": stability}
     _write_json(out / "summary.json", summary)
     return summary
@@ -599,12 +600,19 @@ def _save(fig, path: Path) -> None:
     os.replace(tmp, path)
 
 
-def _machine() -> dict[str, Any]:
+def machine_info() -> dict[str, Any]:
+    """What a benchmark ran on, for its JSON: versions, CPU and threads.
+
+    Returns:
+        ``{"pointstyle", "python", "torch": version strings, "cpu": the CPU's model
+        name (``/proc/cpuinfo``, else ``platform.processor()``), "cores":
+        os.cpu_count(), "torch_threads": torch.get_num_threads()}``.
+    """
     import platform
 
     import torch
 
-    from . import __version__
+    from ._version import __version__
 
     cpu = platform.processor() or ""
     try:

@@ -124,11 +124,11 @@ def test_a_worker_reports_its_own_peak_memory_not_its_parents():
     import subprocess
     import sys
 
-    from pointstyle.bench import _peak_rss_gib
+    from pointstyle.bench import peak_rss_gib
 
     big = np.ones(60_000_000)  # 480 MB touched in this (parent) process
-    parent = _peak_rss_gib()
-    out = subprocess.run([sys.executable, "-c", "from pointstyle.bench import _peak_rss_gib; print(_peak_rss_gib())"],
+    parent = peak_rss_gib()
+    out = subprocess.run([sys.executable, "-c", "from pointstyle.bench import peak_rss_gib; print(peak_rss_gib())"],
                          capture_output=True, text=True, timeout=120)
     child = float(out.stdout.strip().splitlines()[-1])
     assert 0.01 < child < parent - 0.3, (child, parent)
