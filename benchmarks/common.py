@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 from pathlib import Path
@@ -40,10 +39,9 @@ def peak_rss_gib() -> float:
 
 
 def write_json(name: str, data: dict[str, Any]) -> Path:
+    """Write ``results/<name>`` atomically (``pointstyle.files.write_json``), replacing an older one."""
+    from pointstyle.files import write_json as _write
+
     RESULTS.mkdir(parents=True, exist_ok=True)
-    path = RESULTS / name
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(data, indent=2, default=str))
-    os.replace(tmp, path)
-    return path
+    return _write(data, RESULTS / name, force=True)
 

@@ -309,10 +309,10 @@ def _key(spec: dict[str, Any]) -> str:
 
 
 def _write_json(path: Path, data: Any) -> None:
+    from .files import write_json
+
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(json.dumps(data, indent=2, default=_jsonable))
-    os.replace(tmp, path)
+    write_json(data, path, force=True)  # atomic: a killed suite leaves no half-written record
 
 
 def _jsonable(v: Any) -> Any:
@@ -438,13 +438,14 @@ def _mean(vals: list[float]) -> float:
 
 def report(out: Path, name: str, suite: Suite) -> dict[str, Any]:
     """Rewrite ``runs.csv``, the charts and ``summary.json`` from the run files in ``out``."""
+    from .files import atomic_write
+
     runs = _load_runs(out)
-    with open(out / "runs.csv.tmp", "w", newline="") as f:
+    with atomic_write(out / "runs.csv", force=True) as tmp, open(tmp, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=CSV_FIELDS, extrasaction="ignore")
         w.writeheader()
         for r in runs:
             w.writerow({k: r.get(k) for k in CSV_FIELDS})
-    os.replace(out / "runs.csv.tmp", out / "runs.csv")
 
     acc = [r for r in runs if r["experiment"] == "accuracy" and r.get("status") != "error"]
     by_method: dict[tuple[str, int], list[dict]] = {}
@@ -593,11 +594,13 @@ def plot_stability(stability: list[dict[str, Any]], values: dict[str, list], pat
 
 
 def _save(fig, path: Path) -> None:
-    plt = _pyplot()
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    os.replace(tmp, path)
+    from .files import atomic_write
+
+    try:
+        with atomic_write(path, force=True) as tmp:
+            fig.savefig(tmp, dpi=110)
+    finally:
+        _pyplot().close(fig)
 
 
 def machine_info() -> dict[str, Any]:
