@@ -20,16 +20,8 @@ here (``pointstyle.metrics.palette_distance``) as well as from its module.
 
 from __future__ import annotations
 
-from .colour import (
-    evaluate,
-    lab,
-    local_statistics,
-    neighbour_difference,
-    palette_distance,
-    pattern_distance,
-    texture_distance,
-    variogram,
-)
+from .colour import (evaluate, lab, local_statistics, neighbour_difference, palette_distance, pattern_distance,
+                     texture_distance, variogram)
 from .content import content_preservation
 from .seams import cut_ratio, seam_ratio
 from .views import view_losses
