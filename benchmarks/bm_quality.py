@@ -58,12 +58,13 @@ def main() -> None:
     from pointstyle.bench import PAIR_NAMES, pairs
     from pointstyle.baselines import reinhard
     from pointstyle.render import save_png, sheet
-    from pointstyle.stylize import StyleConfig, _normalised, prepare_style, sampling_regularity
+    from pointstyle import StyleConfig
+    from pointstyle.prepare import normalise_cloud, prepare_style, sampling_regularity
 
     steps = args.steps or (30 if args.quick else StyleConfig().steps)
     rows = []
     for name, content, style in pairs(PAIR_NAMES[:1] if args.quick else PAIR_NAMES):
-        c_n, _, _ = _normalised(content, torch.float64)
+        c_n, _, _ = normalise_cloud(content, torch.float64)
         h = geometry.point_spacing(c_n.xyz)
         scale = StyleConfig().style_scale
         s_n = prepare_style(style, h, scale, StyleConfig().max_style_points, 0, sampling_regularity(c_n.xyz))
