@@ -72,7 +72,8 @@ def _config_from_args(args: argparse.Namespace):
 
 def _run_transfer(content, style, cfg, output: Path, render_path: Optional[Path], force: bool,
                   method: str = "pointstyle") -> dict:
-    from . import save, stylize
+    from .io import save
+    from .stylize import stylize
     from .render import save_png, sheet
 
     if method == "pointstyle":
