@@ -319,3 +319,28 @@ def test_lbfgs_line_search_makes_progress_every_step(sphere, stripes_factory):
     res = stylize(sphere, stripes_factory(24, 6), steps=8, progress=False, network="pointnet-mw")
     assert res.info["optimizer_resets"] <= 1
     assert len(res.history) >= 8
+
+
+# ---------------------------------------------------------------------------- large coordinates
+@pytest.mark.parametrize("offset", [1e6, 1e9])
+def test_far_from_the_origin_the_result_is_the_same_as_at_the_origin(sphere64, style_image, offset):
+    """Scans come in survey coordinates: a cloud offset by 1e6 or 1e9 is centred in float64 before
+    the run's float32 cast, so it gives the colours it gives at the origin, and its positions back
+    bit for bit when only colours move."""
+    far = PointCloud(sphere64.xyz + offset, sphere64.normals, sphere64.rgb)
+    kw = dict(steps=2, progress=False, network="patch", palette_weight=1.0)
+    here = stylize(sphere64, style_image, **kw)
+    there = stylize(far, style_image, **kw)
+    assert torch.equal(there.cloud.xyz, far.xyz)
+    assert there.cloud.xyz.dtype == torch.float64
+    torch.testing.assert_close(there.cloud.rgb, here.cloud.rgb, atol=1e-5, rtol=0)
+    assert not torch.allclose(there.cloud.rgb, far.rgb, atol=1e-3)
+
+
+def test_offsets_far_from_the_origin_move_points_by_a_fraction_of_the_diagonal(sphere64, style_image):
+    far = PointCloud(sphere64.xyz + 1e6, sphere64.normals, sphere64.rgb)
+    res = stylize(far, style_image, steps=2, progress=False, network="patch", offsets=True, offset_limit=0.05)
+    moved = (res.cloud.xyz - far.xyz).norm(dim=1)
+    diag = float((far.xyz.max(0).values - far.xyz.min(0).values).norm())
+    assert float(moved.max()) < 0.05 * diag + 1e-9
+    assert float(moved.max()) > 1e-6 * diag, "the offsets should have moved some points"
