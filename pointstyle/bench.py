@@ -45,14 +45,19 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-__all__ = ["METHODS", "SUITES", "Suite", "pairs", "smooth_colours", "classify", "run_suite", "pareto_front"]
+from . import methods
+from .errors import NonFiniteError
+
+__all__ = ["METHODS", "SUITES", "Suite", "pairs", "smooth_colours", "classify", "run_suite", "pareto_front",
+           "machine_info", "peak_rss_gib"]
 
 NOISE_SPHERE_BOUND = 0.05
 """A result whose Chamfer distance to the content exceeds this fraction of the content's diagonal is a noise sphere."""
 COLLAPSE_BOUND = 1.0
 """A result whose summed Lab standard deviation is below this (about one just-noticeable difference) collapsed."""
 
-METHODS: dict[str, dict[str, Any]] = {
+#: pointstyle's own variants in the suite (StyleConfig fields)
+POINTSTYLE_VARIANTS: dict[str, dict[str, Any]] = {
     "pointstyle": {},
     "pointstyle-gram": {"style_loss": "gram", "palette_weight": 1.0},
     "pointstyle-patch": {"network": "patch"},
@@ -61,14 +66,25 @@ METHODS: dict[str, dict[str, Any]] = {
     # features also answer to the geometry (README, "Networks the library trains")
     "pointstyle-offsets": {"offsets": True, "network": "patch"},
     "pointstyle-offsets-local": {"offsets": True},
-    "reinhard": {"method": "reinhard"},
-    "psnet": {"method": "psnet"},
-    "mazeika-xyz": {"method": "mazeika", "method_options": {"layer": "conv3", "loss": "gram",
-                                                            "style_weight": 2.0 ** 8}},
-    "mazeika-rgb": {"method": "mazeika", "method_options": {"layer": "conv3", "loss": "gram", "optimise": "rgb"}},
-    "unwrap-equirect": {"method": "unwrap-equirect"},
-    "unwrap-tsne": {"method": "unwrap-tsne"},
 }
+#: baselines run in more than one setting (the others run with their defaults)
+BASELINE_VARIANTS: dict[str, dict[str, dict[str, Any]]] = {
+    "mazeika": {"mazeika-xyz": {"layer": "conv3", "loss": "gram", "style_weight": 2.0 ** 8},
+                "mazeika-rgb": {"layer": "conv3", "loss": "gram", "optimise": "rgb"}},
+}
+
+
+def _method_table() -> dict[str, dict[str, Any]]:
+    table = dict(POINTSTYLE_VARIANTS)
+    for name in methods.available():
+        if name == "pointstyle":
+            continue
+        for variant, options in BASELINE_VARIANTS.get(name, {name: {}}).items():
+            table[variant] = {"method": name, **({"method_options": options} if options else {})}
+    return table
+
+
+METHODS: dict[str, dict[str, Any]] = _method_table()
 """Benchmark name -> keyword arguments of :func:`pointstyle.stylize`."""
 
 
@@ -273,20 +289,20 @@ def run_spec(spec: dict[str, Any], *, score: bool = True) -> dict[str, Any]:
     try:
         r = stylize(content, style, steps=spec["steps"], seed=spec["seed"], progress=False, **kw)
     except Exception as exc:  # a method that breaks is a result, not a crash of the suite
-        status = "nan" if "NaN" in str(exc) else "error"  # a result cloud with NaN is refused by PointCloud
+        status = "nan" if isinstance(exc, NonFiniteError) else "error"  # PointCloud refuses a result with NaN
         return _record(spec, status=status, error=f"{type(exc).__name__}: {exc}",
                        seconds=time.perf_counter() - t0)
     seconds = time.perf_counter() - t0
     rec = _record(spec, seconds=seconds, setup_seconds=r.setup_seconds, steps_run=max(r.steps - 1, 0),
                   step_seconds=r.info.get("step_seconds_median"),
                   stages={k: r.info[k] for k in ("projection", "tsne", "nst", "readback") if k in r.info},
-                  status=classify(content, r.cloud, r.history), peak_rss_gib=_peak_rss_gib())
+                  status=classify(content, r.cloud, r.history), peak_rss_gib=peak_rss_gib())
     if score and rec["status"] != "nan":
         rec.update(_score(content, style, r, views=spec["experiment"] == "accuracy"))
     return rec
 
 
-def _peak_rss_gib() -> float:
+def peak_rss_gib() -> float:
     """Peak resident memory of this process, GiB: ``VmHWM`` of ``/proc/self/status`` where there is one.
 
     Not ``ru_maxrss``: on Linux that survives ``exec``, so a worker started by a
@@ -308,10 +324,10 @@ def _key(spec: dict[str, Any]) -> str:
 
 
 def _write_json(path: Path, data: Any) -> None:
+    from .files import write_json
+
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(json.dumps(data, indent=2, default=_jsonable))
-    os.replace(tmp, path)
+    write_json(data, path, force=True)  # atomic: a killed suite leaves no half-written record
 
 
 def _jsonable(v: Any) -> Any:
@@ -437,13 +453,14 @@ def _mean(vals: list[float]) -> float:
 
 def report(out: Path, name: str, suite: Suite) -> dict[str, Any]:
     """Rewrite ``runs.csv``, the charts and ``summary.json`` from the run files in ``out``."""
+    from .files import atomic_write
+
     runs = _load_runs(out)
-    with open(out / "runs.csv.tmp", "w", newline="") as f:
+    with atomic_write(out / "runs.csv", force=True) as tmp, open(tmp, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=CSV_FIELDS, extrasaction="ignore")
         w.writeheader()
         for r in runs:
             w.writerow({k: r.get(k) for k in CSV_FIELDS})
-    os.replace(out / "runs.csv.tmp", out / "runs.csv")
 
     acc = [r for r in runs if r["experiment"] == "accuracy" and r.get("status") != "error"]
     by_method: dict[tuple[str, int], list[dict]] = {}
@@ -482,7 +499,7 @@ def report(out: Path, name: str, suite: Suite) -> dict[str, Any]:
     plot_scaling(scaling, out / "scaling.png")
     plot_stability(stability, {m: [r.get("texture_ratio") for r in rs] for m, rs in stab.items()},
                    out / "stability.png")
-    summary = {"suite": name, "config": dataclasses.asdict(suite), "machine": _machine(),
+    summary = {"suite": name, "config": dataclasses.asdict(suite), "machine": machine_info(),
                "accuracy": accuracy, "scaling": scaling, "stability": stability}
     _write_json(out / "summary.json", summary)
     return summary
@@ -592,19 +609,28 @@ def plot_stability(stability: list[dict[str, Any]], values: dict[str, list], pat
 
 
 def _save(fig, path: Path) -> None:
-    plt = _pyplot()
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    os.replace(tmp, path)
+    from .files import atomic_write
+
+    try:
+        with atomic_write(path, force=True) as tmp:
+            fig.savefig(tmp, dpi=110)
+    finally:
+        _pyplot().close(fig)
 
 
-def _machine() -> dict[str, Any]:
+def machine_info() -> dict[str, Any]:
+    """What a benchmark ran on, for its JSON: versions, CPU and threads.
+
+    Returns:
+        ``{"pointstyle", "python", "torch": version strings, "cpu": the CPU's model
+        name (``/proc/cpuinfo``, else ``platform.processor()``), "cores":
+        os.cpu_count(), "torch_threads": torch.get_num_threads()}``.
+    """
     import platform
 
     import torch
 
-    from . import __version__
+    from ._version import __version__
 
     cpu = platform.processor() or ""
     try:

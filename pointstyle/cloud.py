@@ -16,7 +16,7 @@ collapsed to one point. Normals are estimated on a centred float64 copy.
 Errors are :mod:`pointstyle.errors` classes that also subclass the built-in
 they replace: :class:`~pointstyle.errors.InputError` (``ValueError``),
 :class:`~pointstyle.errors.InputTypeError` (``TypeError``) and
-:class:`~pointstyle.errors.NonFiniteInputError` (``ValueError`` and
+:class:`~pointstyle.errors.NonFiniteError` (``ValueError`` and
 ``ArithmeticError``) for NaN or infinite values.
 """
 
@@ -29,7 +29,7 @@ from typing import Any, Optional
 import numpy as np
 import torch
 
-from .errors import InputError, InputTypeError, NonFiniteInputError
+from .errors import InputError, InputTypeError, NonFiniteError
 
 __all__ = ["PointCloud", "precise_dtype"]
 
@@ -126,7 +126,7 @@ class PointCloud:
             t = getattr(self, name)
             if not torch.isfinite(t).all():
                 bad = int((~torch.isfinite(t)).any(dim=1).sum())
-                raise NonFiniteInputError(f"{name} has {bad} point(s) with NaN or infinite values")
+                raise NonFiniteError(f"{name} has {bad} point(s) with NaN or infinite values")
         if self.rgb.min() < 0 or self.rgb.max() > 1:
             raise InputError(f"rgb must lie in [0, 1], got range [{float(self.rgb.min()):.4g}, "
                              f"{float(self.rgb.max()):.4g}] (use PointCloud.create to scale 0-255 colours)")
@@ -172,7 +172,7 @@ class PointCloud:
             raise InputError("xyz is empty: a point cloud needs at least one point")
         if not torch.isfinite(x).all():
             bad = int((~torch.isfinite(x)).any(dim=1).sum())
-            raise NonFiniteInputError(f"xyz has {bad} point(s) with NaN or infinite coordinates")
+            raise NonFiniteError(f"xyz has {bad} point(s) with NaN or infinite coordinates")
         device = x.device
         if rgb is None:
             c = torch.full_like(x, 0.5)

@@ -15,9 +15,9 @@ reported with its traceback.
 
 from __future__ import annotations
 
-__all__ = ["PointstyleError", "InputError", "InputTypeError", "ConfigError", "FileFormatError",
+__all__ = ["PointstyleError", "InputError", "InputTypeError", "ConfigError", "UnknownSettingError", "FileFormatError",
            "InputFileNotFoundError", "OutputError", "OutputExistsError", "OutputFolderNotFoundError", "OutputFormatError",
-           "NonFiniteError", "NonFiniteInputError", "MissingDependencyError"]
+           "NonFiniteError", "MissingDependencyError"]
 
 
 class PointstyleError(Exception):
@@ -29,11 +29,15 @@ class InputError(PointstyleError, ValueError):
 
 
 class InputTypeError(InputError, TypeError):
-    """An input has the wrong kind (not an array, not a cloud, not a path): also a ``TypeError``."""
+    """An input of a type that cannot be used (the message names the argument and the type given)."""
 
 
 class ConfigError(InputError):
     """A :class:`~pointstyle.StyleConfig` field (or a CLI option) has a value it cannot take."""
+
+
+class UnknownSettingError(ConfigError, TypeError):
+    """A setting (keyword argument, config field) that the method does not have."""
 
 
 class FileFormatError(InputError):
@@ -62,13 +66,10 @@ class OutputFormatError(OutputError, ValueError):
     as before the checks moved up front)."""
 
 
-class NonFiniteError(PointstyleError, ArithmeticError):
-    """A value that must be finite is not (NaN or infinity in an input or a loss)."""
-
-
-class NonFiniteInputError(InputError, NonFiniteError):
-    """An input (coordinates, normals, colours, an image) holds NaN or infinity. Both an
-    :class:`InputError` (so a ``ValueError``, as before) and a :class:`NonFiniteError`."""
+class NonFiniteError(InputError, ArithmeticError):
+    """A value that must be finite is not (NaN or infinity in an input cloud, image or array).
+    A loss that stops being finite during an optimisation is not an error: the run ends with
+    ``stop_reason="non-finite"`` and the last finite state."""
 
 
 class MissingDependencyError(PointstyleError, ImportError):

@@ -50,7 +50,7 @@ import numpy as np
 import torch
 
 from .cloud import PointCloud, precise_dtype
-from .errors import (FileFormatError, InputError, InputFileNotFoundError, InputTypeError, NonFiniteInputError,
+from .errors import (FileFormatError, InputError, InputFileNotFoundError, InputTypeError, NonFiniteError,
                      OutputError, PointstyleError)
 from .files import write_with
 
@@ -213,7 +213,7 @@ def _read_image(p: Path, max_pixels: Optional[int]) -> np.ndarray:
 
 def _unit_float(img: np.ndarray, what: str) -> np.ndarray:
     if not np.isfinite(img).all():
-        raise NonFiniteInputError(f"{what}: the image has {int((~np.isfinite(img)).sum())} NaN or infinite value(s)")
+        raise NonFiniteError(f"{what}: the image has {int((~np.isfinite(img)).sum())} NaN or infinite value(s)")
     if img.size and img.max() > 1.0:
         img = img / 255.0
     return np.clip(img, 0.0, 1.0)
@@ -424,7 +424,7 @@ def _load_mesh(p: Path, points: Optional[int], seed: int) -> PointCloud:
     if not isinstance(geom, trimesh.Trimesh) or len(geom.faces) == 0:
         raise FileFormatError(f"{p}: no triangles could be read")
     if not np.isfinite(np.asarray(geom.vertices)).all():
-        raise NonFiniteInputError(f"{p}: the mesh has NaN or infinite vertex coordinates")
+        raise NonFiniteError(f"{p}: the mesh has NaN or infinite vertex coordinates")
     return PointCloud.from_trimesh(geom, points, seed=seed)
 
 

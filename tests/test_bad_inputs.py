@@ -189,8 +189,8 @@ cli("directory as content", lambda d: transfer(d, "adir.ply"), errors.FileFormat
 cli("unknown input extension", lambda d: (write("c.foo", b"1 2 3\n")(d), transfer(d, "c.foo"))[1],
     errors.FileFormatError, lambda d: ["c.foo", "extension"])
 cli("NaN coordinates", lambda d: (_ply_ascii(d / "nan.ply", [[float("nan"), 0, 0, 0, 0, 1]] + _sphere_rows()),
-                                  transfer(d, "nan.ply"))[1], errors.NonFiniteInputError, lambda d: ["nan.ply", "NaN"])
-cli("inf coordinates", lambda d: (_binary_ply_with_inf(d), transfer(d, "inf.ply"))[1], errors.NonFiniteInputError,
+                                  transfer(d, "nan.ply"))[1], errors.NonFiniteError, lambda d: ["nan.ply", "NaN"])
+cli("inf coordinates", lambda d: (_binary_ply_with_inf(d), transfer(d, "inf.ply"))[1], errors.NonFiniteError,
     lambda d: ["inf.ply", "infinite"])
 for n in (1, 2):
     cli(f"{n} point content", lambda d, n=n: (_ply_ascii(d / f"p{n}.ply", _sphere_rows(n)),
@@ -286,9 +286,9 @@ def _create(*args, **kw):
     return lambda d: (lambda: PointCloud.create(*args, **kw))
 
 
-api("NaN xyz", _create(np.where(np.arange(10)[:, None] == 3, np.nan, _OK), _UP), errors.NonFiniteInputError,
+api("NaN xyz", _create(np.where(np.arange(10)[:, None] == 3, np.nan, _OK), _UP), errors.NonFiniteError,
     lambda d: ["xyz", "NaN"])
-api("inf normals", _create(_OK, np.where(np.arange(10)[:, None] == 3, np.inf, _UP)), errors.NonFiniteInputError,
+api("inf normals", _create(_OK, np.where(np.arange(10)[:, None] == 3, np.inf, _UP)), errors.NonFiniteError,
     lambda d: ["normals"])
 api("xyz (N, 2)", _create(np.zeros((10, 2))), errors.InputError, lambda d: ["xyz", "(N, 3)"])
 api("rgb wrong rows", _create(_OK, _UP, np.zeros((9, 3))), errors.InputError, lambda d: ["rgb", "(10, 3)"])
@@ -311,9 +311,8 @@ def _stylize(content=None, style=None, **kw):
 
 for steps in (0, -3):
     api(f"stylize steps={steps}", _stylize(steps=steps), ValueError, lambda d: ["steps"])
-api("stylize steps=NaN", _stylize(steps=float("nan")), ValueError, lambda d: ["steps"],
-    marks=[pytest.mark.xfail(reason="StyleConfig.validate does not check that steps is an integer yet "
-                                    "(TypeError in the optimiser after the setup): the integrator's", strict=False)])
+for steps in (float("nan"), 2.5):
+    api(f"stylize steps={steps}", _stylize(steps=steps), ValueError, lambda d: ["steps"])
 for v in (0.0, -1.0, float("inf"), float("nan")):
     api(f"stylize style_scale={v}", _stylize(style_scale=v), ValueError, lambda d: ["style_scale"])
 for name, value in (("network", "nope"), ("style_loss", "nope"), ("method", "nope"), ("layers", ["nope"])):
@@ -324,7 +323,7 @@ api("stylize coincident content", _stylize(content=lambda d: PointCloud.create(n
     errors.InputError, lambda d: ["content", "coincide"])
 api("stylize (N, 3) array as style", _stylize(style=lambda d: np.zeros((50, 3))), errors.InputTypeError,
     lambda d: ["style"])
-api("stylize NaN image style", _stylize(style=lambda d: np.full((16, 16, 3), np.nan)), errors.NonFiniteInputError,
+api("stylize NaN image style", _stylize(style=lambda d: np.full((16, 16, 3), np.nan)), errors.NonFiniteError,
     lambda d: ["style", "NaN"])
 
 

@@ -262,13 +262,14 @@ def _unwritable_folder(tmp_path):
 @pytest.fixture()
 def no_work(monkeypatch):
     """Fail the test if the command reads an input or starts the optimisation."""
-    import pointstyle
+    import importlib
+
     import pointstyle.io
 
     def boom(*args, **kwargs):
         raise AssertionError("the work started before the outputs were checked")
 
-    monkeypatch.setattr(pointstyle, "stylize", boom)
+    monkeypatch.setattr(importlib.import_module("pointstyle.stylize"), "stylize", boom)
     monkeypatch.setattr(pointstyle.io, "load", boom)
 
 

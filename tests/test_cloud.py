@@ -311,7 +311,7 @@ def test_create_property_valid_input_always_gives_a_valid_cloud(n, seed, scale25
 def test_errors_are_pointstyle_errors_and_the_builtins():
     from pointstyle import errors
 
-    with pytest.raises(errors.NonFiniteInputError, match="xyz has 1 point"):
+    with pytest.raises(errors.NonFiniteError, match="xyz has 1 point"):
         PointCloud.create([[0, 0, 0], [1, 0, 0], [np.nan, 0, 0]], np.tile([0, 0, 1.0], (3, 1)))
     with pytest.raises(ValueError):  # still a ValueError
         PointCloud.create([[0, 0, 0], [1, 0, 0], [np.inf, 0, 0]], np.tile([0, 0, 1.0], (3, 1)))

@@ -151,13 +151,13 @@ def test_other_settings_run(sphere, style_image, overrides):
     res = stylize(sphere, style_image, steps=3, progress=False, **overrides)
     _check_result(res, sphere)
     for k, v in overrides.items():
-        assert getattr(res.config, k) == v
+        assert getattr(res.config, k) == (tuple(v) if isinstance(v, list) else v)
     if overrides.get("content_weight"):
         assert "content" in res.losses and "smooth" in res.losses
 
 
 def test_gram_plus_swd_is_the_sum_of_both_normalised_terms():
-    from pointstyle.stylize import StyleConfig, _style_term
+    from pointstyle.transfer import style_term as _style_term
 
     g = torch.Generator().manual_seed(0)
     target, x = torch.rand(300, 12, generator=g), torch.rand(200, 12, generator=g)
@@ -195,7 +195,7 @@ def test_offset_length_is_bounded_by_offset_limit(sphere, style_image):
 @pytest.mark.parametrize("field, value", [
     ("steps", 0),
     ("optimizer", "sgd"),
-    ("network", "vgg19"),
+    ("network", "nope"),
     ("style_loss", "l1"),
     ("style_scale", 0.0),
     ("style_scale", -1.0),
@@ -211,9 +211,10 @@ def test_offset_length_is_bounded_by_offset_limit(sphere, style_image):
     ("max_style_points", 3),
 ])
 def test_bad_config_values_raise_naming_the_field(field, value, sphere, style_image):
-    cfg = StyleConfig(**{field: value})
+    with pytest.raises(ValueError, match=field):  # on construction: a bad config never exists
+        StyleConfig(**{field: value})
     with pytest.raises(ValueError, match=field):
-        cfg.validate()
+        StyleConfig().replace(**{field: value})
     with pytest.raises(ValueError, match=field):
         stylize(sphere, style_image, progress=False, **{field: value})
 
@@ -234,7 +235,7 @@ def test_weights_default_per_network():
     assert StyleConfig(network="pointnet-mw").resolved_weights() == "trained"
     assert StyleConfig(weights="random").resolved_weights() == "random"
     with pytest.raises(ValueError, match="weights must be"):
-        StyleConfig(weights="pretrained").validate()
+        StyleConfig(weights="pretrained")
 
 
 def test_network_options_reach_the_architecture(sphere, style_image):
@@ -318,3 +319,28 @@ def test_lbfgs_line_search_makes_progress_every_step(sphere, stripes_factory):
     res = stylize(sphere, stripes_factory(24, 6), steps=8, progress=False, network="pointnet-mw")
     assert res.info["optimizer_resets"] <= 1
     assert len(res.history) >= 8
+
+
+# ---------------------------------------------------------------------------- large coordinates
+@pytest.mark.parametrize("offset", [1e6, 1e9])
+def test_far_from_the_origin_the_result_is_the_same_as_at_the_origin(sphere64, style_image, offset):
+    """Scans come in survey coordinates: a cloud offset by 1e6 or 1e9 is centred in float64 before
+    the run's float32 cast, so it gives the colours it gives at the origin, and its positions back
+    bit for bit when only colours move."""
+    far = PointCloud(sphere64.xyz + offset, sphere64.normals, sphere64.rgb)
+    kw = dict(steps=2, progress=False, network="patch", palette_weight=1.0)
+    here = stylize(sphere64, style_image, **kw)
+    there = stylize(far, style_image, **kw)
+    assert torch.equal(there.cloud.xyz, far.xyz)
+    assert there.cloud.xyz.dtype == torch.float64
+    torch.testing.assert_close(there.cloud.rgb, here.cloud.rgb, atol=1e-5, rtol=0)
+    assert not torch.allclose(there.cloud.rgb, far.rgb, atol=1e-3)
+
+
+def test_offsets_far_from_the_origin_move_points_by_a_fraction_of_the_diagonal(sphere64, style_image):
+    far = PointCloud(sphere64.xyz + 1e6, sphere64.normals, sphere64.rgb)
+    res = stylize(far, style_image, steps=2, progress=False, network="patch", offsets=True, offset_limit=0.05)
+    moved = (res.cloud.xyz - far.xyz).norm(dim=1)
+    diag = float((far.xyz.max(0).values - far.xyz.min(0).values).norm())
+    assert float(moved.max()) < 0.05 * diag + 1e-9
+    assert float(moved.max()) > 1e-6 * diag, "the offsets should have moved some points"
