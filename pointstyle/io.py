@@ -142,6 +142,11 @@ def _check_ply_body(path: Path) -> None:
                 if values.size != count * len(props):
                     raise FileFormatError(f"{path}: malformed PLY: expected {count} vertex rows of {len(props)} "
                                           "values")
+                table = values.reshape(count, len(props))
+                for j, (prop, t) in enumerate(props):
+                    if t not in _PLY_FLOATS and not np.array_equal(table[:, j], np.round(table[:, j])):
+                        raise FileFormatError(f"{path}: malformed PLY: vertex property {prop!r} is declared {t} "
+                                              "but holds non-integer values")
             start += count
     else:
         sizes = [_PLY_SIZES.get(t, 0) if t is not None else 0 for _, _, props in elements for _, t in props]

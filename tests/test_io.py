@@ -283,6 +283,8 @@ def test_empty_file(tmp_path, name):
                         b"property float z\nend_header\n0 0 0\n1 0 0\n"),
     ("words.ply", b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
                   b"property float z\nend_header\n0 0 0\n1 zero 0\n0 1 0\n"),
+    ("int_colour.ply", b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
+                       b"property float z\nproperty uchar red\nend_header\n0 0 0 0.5\n"),
     ("garbage.pcd", b"\x00\x01\x02 not a pcd"),
     ("garbage.obj", b"\x00\x01\x02 not an obj"),
     ("garbage.stl", b"\x00\x01\x02 not an stl"),
