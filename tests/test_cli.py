@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -272,8 +273,6 @@ def no_work(monkeypatch):
     monkeypatch.setattr(importlib.import_module("pointstyle.stylize"), "stylize", boom)
     monkeypatch.setattr(pointstyle.io, "load", boom)
 
-
-from pathlib import Path  # noqa: E402
 
 
 @pytest.mark.parametrize("case", ["dir", "dir_force", "file_as_folder", "txt", "no_ext", "render_jpg", "unwritable",
