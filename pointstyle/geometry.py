@@ -46,6 +46,7 @@ def estimate_normals(xyz: np.ndarray, k: int = 16) -> np.ndarray:
     n = len(xyz)
     if n < 3:
         raise ValueError(f"cannot estimate normals from {n} point(s): at least 3 are needed (or pass normals)")
+    xyz = xyz - xyz.mean(0)  # PCA far from the origin loses precision (normals wrong at an offset of 1e9)
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(xyz))
     kk = int(min(k, n))
     pcd.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(knn=kk))

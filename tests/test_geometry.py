@@ -285,3 +285,12 @@ def test_estimate_normals_outward_on_a_displaced_sphere(offset):
     x = _sphere(400, seed=7)
     n = G.estimate_normals(x * 2.0 + np.asarray(offset))
     assert np.sum(n * x, axis=1).min() > 0.9
+
+
+@pytest.mark.parametrize("offset", [1e6, 1e9])
+def test_normals_far_from_the_origin_are_those_at_the_origin(offset):
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(1500, 3))
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    n = G.estimate_normals(x + offset)
+    assert np.abs(np.abs((n * x).sum(1)) - 1).max() < 0.02  # radial, as at the origin
