@@ -133,11 +133,13 @@ class SurfacePyramid:
         frames: per level, ``(N_l, 3, 3)``, rows ``(u, v, n)``.
         stencil: per level, ``(9 N_l, N_l)`` sparse CSR interpolation matrix; row
             ``9 i + k`` samples kernel tap ``k = 3 (j + 1) + (i' + 1)`` of point ``i``.
-        stencil_t: its transpose (CSR), for the backward pass.
-        pool_index: per level ``l >= 1``, ``(N_l, M)`` indices of the level ``l - 1``
-            points pooled into each point (padded by repeating the nearest).
-        pool_avg: per level ``l >= 1``, ``(N_l, N_{l-1})`` sparse CSR averaging
-            matrix over the same points (and its transpose in ``pool_avg_t``).
+        stencil_t: its transpose (CSR, ``(N_l, 9 N_l)``), for the backward pass.
+        stencil_z: ``(N_l, 9 N_l)``, ``stencil_z[n, 9 j + k] = stencil[9 n + k, j]``
+            (see :class:`_StencilConv`).
+        pool_index: per level ``l >= 1``, the level ``l - 1`` points pooled into each
+            level-``l`` point, concatenated (point 0's first, nearest first).
+        pool_lengths: per level ``l >= 1``, ``(N_l,)`` how many of them each pools
+            (for :func:`torch.segment_reduce`).
         parent: per level ``l >= 1``, ``(N_{l-1},)`` the voxel (level-``l`` point)
             each level ``l - 1`` point fell in.
     """
@@ -148,9 +150,9 @@ class SurfacePyramid:
     frames: list[torch.Tensor]
     stencil: list[torch.Tensor]
     stencil_t: list[torch.Tensor]
+    stencil_z: list[torch.Tensor]
     pool_index: list[Optional[torch.Tensor]] = field(default_factory=list)
-    pool_avg: list[Optional[torch.Tensor]] = field(default_factory=list)
-    pool_avg_t: list[Optional[torch.Tensor]] = field(default_factory=list)
+    pool_lengths: list[Optional[torch.Tensor]] = field(default_factory=list)
     parent: list[Optional[torch.Tensor]] = field(default_factory=list)
 
     @property
@@ -165,23 +167,42 @@ class SurfacePyramid:
 
         return SurfacePyramid(self.spacing, self.direction, [f(t) for t in self.xyz], [f(t) for t in self.frames],
                               [f(t) for t in self.stencil], [f(t) for t in self.stencil_t],
-                              [f(t) for t in self.pool_index], [f(t) for t in self.pool_avg],
-                              [f(t) for t in self.pool_avg_t], [f(t) for t in self.parent])
+                              [f(t) for t in self.stencil_z],
+                              [f(t) for t in self.pool_index], [f(t) for t in self.pool_lengths],
+                              [f(t) for t in self.parent])
 
 
-class _SparseMM(torch.autograd.Function):
-    """``A @ X`` for a fixed sparse CSR ``A`` (no gradient) with its transpose
-    precomputed, so the backward pass is one more CSR product (no transposition,
-    no scatter)."""
+class _StencilConv(torch.autograd.Function):
+    """One 3x3 surface conv (pre-activation), ``(N, C_in) -> (N, C_out)``, with fixed weights.
+
+    With ``S`` the ``(9 N, N)`` stencil interpolation (row ``9 n + k``), the conv is
+    ``(S F).view(N, 9 C_in) @ W + b``. Materialising ``S F`` (nine times the input)
+    costs more in memory traffic than the products themselves, so:
+
+    - forward, ``C_in >= 16``: ``Z = F @ W_z`` (dense, ``(N, 9 C_out)``, ``W_z`` the
+      kernel with its taps moved to the columns), then ``S_z @ Z.view(9 N, C_out)``
+      with ``S_z[n, 9 j + k] = S[9 n + k, j]``: the sparse product writes only
+      ``(N, C_out)``. For the RGB input (``C_in = 3``) ``S F`` is small and is used.
+    - backward: ``G = grad @ W^T`` (dense, ``(N, 9 C_in)``), then
+      ``S^T @ G.view(9 N, C_in)``: again a sparse product with a small output.
+
+    Nothing is saved for the backward pass but the (precomputed) matrices.
+    """
 
     @staticmethod
-    def forward(ctx: Any, a: torch.Tensor, a_t: torch.Tensor, x: torch.Tensor) -> torch.Tensor:  # type: ignore[override]
-        ctx.a_t = a_t
-        return a @ x
+    def forward(ctx: Any, f: torch.Tensor, s: torch.Tensor, s_z: torch.Tensor, s_t: torch.Tensor,  # type: ignore[override]
+                w: torch.Tensor, w_z: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+        c_in, c_out = f.shape[1], w.shape[1]
+        ctx.s_t, ctx.w, ctx.c_in = s_t, w, c_in
+        if c_in < 16:
+            return torch.addmm(b, (s @ f).view(-1, 9 * c_in), w)
+        z = f @ w_z
+        return torch.add(s_z @ z.view(-1, c_out), b)
 
     @staticmethod
-    def backward(ctx: Any, grad: torch.Tensor) -> tuple[None, None, torch.Tensor]:  # type: ignore[override]
-        return None, None, ctx.a_t @ grad.contiguous()
+    def backward(ctx: Any, grad: torch.Tensor) -> tuple[Optional[torch.Tensor], ...]:  # type: ignore[override]
+        g = grad.contiguous() @ ctx.w.t()
+        return ctx.s_t @ g.view(-1, ctx.c_in), None, None, None, None, None, None
 
 
 def _csr(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, shape: tuple[int, int]
@@ -252,6 +273,8 @@ class VGG19Net(TapNetwork):
             assert w.shape == (c_out, c_in, 3, 3)
             # row (3 * dy + dx) * C_in + c: tap (dy, dx) reads pixel (row + dy - 1, col + dx - 1)
             self.register_buffer(f"w_{tap}", w.permute(2, 3, 1, 0).reshape(9 * c_in, c_out).contiguous())
+            # the same kernel with its taps on the columns: (C_in, 9 C_out), column (3 * dy + dx) * C_out + o
+            self.register_buffer(f"wz_{tap}", w.permute(1, 2, 3, 0).reshape(c_in, 9 * c_out).contiguous())
             self.register_buffer(f"b_{tap}", layer.bias.detach().float().clone())
         self.register_buffer("mean_bgr", torch.tensor(_MEAN_BGR, dtype=torch.float32))
         with open(weights_path(), "rb") as fh:
@@ -303,8 +326,7 @@ class VGG19Net(TapNetwork):
         u = np.cross(v, nrm)
         xs, fr = [x], [np.stack([u, v, nrm], axis=1)]
         pool_index: list[Optional[torch.Tensor]] = [None]
-        pool_avg: list[Optional[torch.Tensor]] = [None]
-        pool_avg_t: list[Optional[torch.Tensor]] = [None]
+        pool_lengths: list[Optional[torch.Tensor]] = [None]
         parent: list[Optional[torch.Tensor]] = [None]
         for lvl in range(1, self.n_levels):
             fine, ffr = xs[-1], fr[-1]
@@ -341,19 +363,12 @@ class VGG19Net(TapNetwork):
             dist, idx = dist.reshape(m, mm), idx.reshape(m, mm)
             inside = dist <= radius
             inside[:, 0] = True
-            width = int(inside.sum(1).max())
-            pidx = np.where(inside, idx, idx[:, :1])[:, :width]
-            pool_index.append(torch.from_numpy(pidx.astype(np.int64)))
-            rows = np.repeat(np.arange(m), mm)[inside.reshape(-1)]
-            cols = idx[inside]
-            vals = (1.0 / inside.sum(1))[rows]
-            a, a_t = _csr(rows, cols, vals, (m, len(fine)))
-            pool_avg.append(a)
-            pool_avg_t.append(a_t)
+            pool_index.append(torch.from_numpy(idx[inside].astype(np.int64)))  # row-major: point by point
+            pool_lengths.append(torch.from_numpy(inside.sum(1).astype(np.int64)))
             parent.append(torch.from_numpy(inv.astype(np.int64)))
             xs.append(cx)
             fr.append(np.stack([cu, cv, cn], axis=1))
-        stencil, stencil_t = [], []
+        stencil, stencil_t, stencil_z = [], [], []
         for lvl, (px, pf) in enumerate(zip(xs, fr)):
             s = h * 2 ** lvl
             ii, jj = np.meshgrid(np.arange(-1, 2), np.arange(-1, 2))  # kernel (dy, dx) = (jj + 1, ii + 1)
@@ -369,13 +384,16 @@ class VGG19Net(TapNetwork):
             w = w / w.sum(1, keepdims=True)
             keep = w > 0
             rows = np.repeat(np.arange(len(q)), kk)[keep.reshape(-1)]
-            a, a_t = _csr(rows, idx[keep], w[keep], (len(q), len(px)))
+            cols = idx[keep]
+            a, a_t = _csr(rows, cols, w[keep], (len(q), len(px)))
+            a_z, _ = _csr(rows // 9, cols * 9 + rows % 9, w[keep], (len(px), len(q)))
             stencil.append(a)
             stencil_t.append(a_t)
+            stencil_z.append(a_z)
         dev = cloud.xyz.device
         pyr = SurfacePyramid(h, tuple(float(c) for c in d), [torch.from_numpy(p) for p in xs],
-                             [torch.from_numpy(f) for f in fr], stencil, stencil_t, pool_index, pool_avg,
-                             pool_avg_t, parent)
+                             [torch.from_numpy(f) for f in fr], stencil, stencil_t, stencil_z, pool_index,
+                             pool_lengths, parent)
         return pyr.to(device=dev, dtype=cloud.xyz.dtype) if dev.type != "cpu" or cloud.xyz.dtype != torch.float64 \
             else pyr
 
@@ -393,12 +411,10 @@ class VGG19Net(TapNetwork):
         return hit[1]
 
     def _pool(self, f: torch.Tensor, nbh: SurfacePyramid, lvl: int) -> torch.Tensor:
-        if self.pooling == "max":
-            idx = nbh.pool_index[lvl]
-            return f[idx].amax(dim=1)
-        a = self._mat("pa", lvl, nbh.pool_avg[lvl], f.dtype)
-        a_t = self._mat("pat", lvl, nbh.pool_avg_t[lvl], f.dtype)
-        return _SparseMM.apply(a, a_t, f)
+        # one gather of the pooled rows (no padding) and a segmented max / mean: measured 5x
+        # faster forward + backward than a padded (N, M, C) gather and amax
+        return torch.segment_reduce(f[nbh.pool_index[lvl]], "max" if self.pooling == "max" else "mean",
+                                    lengths=nbh.pool_lengths[lvl], axis=0)
 
     def forward(
         self,
@@ -439,11 +455,11 @@ class VGG19Net(TapNetwork):
             while level < lvl:
                 level += 1
                 f = self._pool(f, nbh, level)
-            a = self._mat("s", lvl, nbh.stencil[lvl], dt)
-            a_t = self._mat("st", lvl, nbh.stencil_t[lvl], dt)
-            g = _SparseMM.apply(a, a_t, f).reshape(-1, 9 * c_in)  # (N_l, 9 C_in), [tap, channel]
+            mats = [self._mat(key, lvl, m, dt) for key, m in
+                    (("s", nbh.stencil[lvl]), ("sz", nbh.stencil_z[lvl]), ("st", nbh.stencil_t[lvl]))]
             w = getattr(self, f"w_{tap}").to(dt)
+            w_z = getattr(self, f"wz_{tap}").to(dt)
             b = getattr(self, f"b_{tap}").to(dt)
-            f = torch.relu(torch.addmm(b, g, w))
+            f = torch.relu(_StencilConv.apply(f, *mats, w, w_z, b))
             out[tap] = f
         return out
