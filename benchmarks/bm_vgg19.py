@@ -7,12 +7,13 @@ sphere sampled uniformly (seeded), ``net.prepare`` timed apart, then one step
 = forward + backward of a Gram loss (``pointstyle.losses.GramLoss``, as
 ``stylize(style_loss="gram")`` uses it) at the network's ``default_layers``
 against fixed random-colour targets, in float32, timed with
-``torch.utils.benchmark`` (median and IQR). Both poolings (``max``, the
-default, and ``avg``), and today's default network (``local``, trained
-weights, its default layers) beside them. A ``torch.profiler`` pass splits a
-``max`` step into dense matmuls, sparse stencil products, pooling and the
+``torch.utils.benchmark`` (median and IQR). Both poolings (``avg``, the
+default, and ``max``), and today's default network (``local``, trained
+weights, its default layers) beside them. A ``torch.profiler`` pass splits an
+``avg`` step into dense matmuls, sparse stencil products, pooling and the
 rest. Peak memory is the process's ``VmHWM`` (resident high-water mark) after
-the steps, and its rise over the resident size just before the first step.
+the default's steps (it runs first), beside the resident size just before its
+first step (mostly torch and the VGG19 weights).
 
 Writes ``benchmarks/results/vgg19_speed.json`` and ``vgg19_speed.md``.
 """
@@ -76,7 +77,7 @@ def worker(n: int, threads: int, with_local: bool) -> dict:
     h = point_spacing(cloud.xyz)
     out: dict = {"points": n, "threads": threads, "spacing": h}
     target_rgb = torch.rand(n, 3, generator=torch.Generator().manual_seed(1))
-    for pooling in ("max", "avg"):
+    for pooling in ("avg", "max"):
         net = networks.load("vgg19", pooling=pooling)
         t0 = time.perf_counter()
         nb = net.prepare(cloud, spacing=h)
@@ -97,7 +98,7 @@ def worker(n: int, threads: int, with_local: bool) -> dict:
         m = tb.Timer("step()", globals={"step": step}, num_threads=threads).blocked_autorange(min_run_time=3.0)
         row = {"prepare_s": prep, "step_s_median": m.median, "step_s_iqr": m.iqr, "step_runs": len(m.times),
                "levels": nb.sizes, "rss_before_steps_gib": rss0}
-        if pooling == "max":
+        if pooling == "avg":
             from torch.profiler import ProfilerActivity, profile
 
             with profile(activities=[ProfilerActivity.CPU], record_shapes=True) as prof:
@@ -109,7 +110,7 @@ def worker(n: int, threads: int, with_local: bool) -> dict:
             total = sum(split.values())
             row["profile_share"] = {k: v / total for k, v in sorted(split.items(), key=lambda kv: -kv[1])}
             row["profile_total_s"] = total
-            row["peak_rss_gib"] = peak_rss_gib()  # max pooling runs first: its peak
+            row["peak_rss_gib"] = peak_rss_gib()  # the default runs first: its own peak
         out[pooling] = row
         del net, nb, losses, rgb
     if with_local:
@@ -145,7 +146,10 @@ def main() -> None:
     if args.worker is not None:
         print(json.dumps(worker(args.worker, args.threads, not args.no_local)))
         return
+    import os
+
     rows = []
+    load_before = os.getloadavg()
     for n in args.sizes:
         cmd = [sys.executable, __file__, "--worker", str(n), "--threads", str(args.threads)]
         if args.no_local:
@@ -157,25 +161,30 @@ def main() -> None:
                           "local": row.get("local", {}).get("step_s_median")}), flush=True)
     import torch
 
+    load_after = os.getloadavg()
     write_json("vgg19_speed.json", {"machine": machine(), "torch": torch.__version__, "dtype": "float32",
+                                    "loadavg_1min_before_after": [load_before[0], load_after[0]],
                                     "loss": "gram at default_layers (relu1_1, relu2_1, relu3_1, relu4_1)",
                                     "rows": rows})
     lines = ["# vgg19 on the surface: cost", "",
              f"Unit sphere, float32, {args.threads} thread(s), one step = forward + backward of a Gram loss at "
              "relu1_1, relu2_1, relu3_1, relu4_1 (`benchmarks/bm_vgg19.py`). Median (IQR) of "
-             "`torch.utils.benchmark`; peak = the process's resident high-water mark.", "",
-             "| points | levels | prepare s | s/step max pool | s/step avg pool | peak GiB (max) | "
+             "`torch.utils.benchmark`; peak = the process's resident high-water mark. Load average "
+             f"{load_before[0]:.1f} before, {load_after[0]:.1f} after (a 2-core machine shared with other jobs: "
+             "times are upper bounds).", "",
+             "| points | levels | prepare s | s/step avg pool (default) | s/step max pool | peak GiB (before steps) | "
              "s/step `local` (today's default) |",
              "|---|---|---|---|---|---|---|"]
     for r in rows:
         mx, av, lo = r["max"], r["avg"], r.get("local")
         loc = f"{lo['step_s_median']:.3f} ({lo['step_s_iqr']:.3f})" if lo else "-"
-        lines.append(f"| {r['points']} | {' / '.join(map(str, mx['levels']))} | {mx['prepare_s']:.2f} | "
+        lines.append(f"| {r['points']} | {' / '.join(map(str, av['levels']))} | {av['prepare_s']:.2f} | "
+                     f"{av['step_s_median']:.3f} ({av['step_s_iqr']:.3f}) | "
                      f"{mx['step_s_median']:.3f} ({mx['step_s_iqr']:.3f}) | "
-                     f"{av['step_s_median']:.3f} ({av['step_s_iqr']:.3f}) | {mx['peak_rss_gib']:.2f} | {loc} |")
-    lines += ["", "Where a max-pool step's time goes (torch.profiler self CPU time):", ""]
+                     f"{av['peak_rss_gib']:.2f} ({av['rss_before_steps_gib']:.2f}) | {loc} |")
+    lines += ["", "Where an avg-pool step's time goes (torch.profiler self CPU time):", ""]
     for r in rows:
-        share = ", ".join(f"{k} {v:.0%}" for k, v in r["max"]["profile_share"].items())
+        share = ", ".join(f"{k} {v:.0%}" for k, v in r["avg"]["profile_share"].items())
         lines.append(f"- {r['points']} points: {share}")
     (RESULTS / "vgg19_speed.md").write_text("\n".join(lines) + "\n")
 

@@ -186,7 +186,7 @@ def test_registered_and_frozen():
     assert net.taps == ("relu1_1", "relu1_2", "relu2_1", "relu2_2", "relu3_1", "relu3_2", "relu3_3", "relu3_4",
                         "relu4_1")
     assert net.default_layers == ("relu1_1", "relu2_1", "relu3_1", "relu4_1")
-    assert net.k == 16 and net.config["pooling"] == "max"
+    assert net.k == 16 and net.config["pooling"] == "avg"
     assert not any(t.requires_grad for t in list(net.parameters()) + list(net.buffers()))
     assert networks.load("vgg19", last="relu5_1").taps[-1] == "relu5_1"
     with pytest.raises(ValueError, match="pretrained"):
@@ -206,3 +206,18 @@ def test_stylize_runs_with_vgg19():
     assert len(res.cloud) == 1500 and res.info["network_init"] == "pretrained"
     assert res.info["layers"] == ["relu1_1", "relu2_1", "relu3_1", "relu4_1"]
     assert np.isfinite(res.history).all()
+
+
+def test_repeatable_bit_for_bit():
+    """No scatter or index_add in the backward pass: two runs give identical gradients."""
+    cloud = _sphere(1500, seed=4)
+    net = networks.load("vgg19", last="relu3_1")
+    nb = net.prepare(cloud)
+
+    def grad():
+        rgb = cloud.rgb.clone().requires_grad_(True)
+        f = net(cloud.xyz, cloud.normals, rgb, nb)
+        sum((f[t] ** 2).mean() for t in net.taps).backward()
+        return rgb.grad
+
+    assert torch.equal(grad(), grad())
