@@ -59,7 +59,7 @@ def _category(name: str, shapes: list) -> str:
         return "dense matmuls (conv kernels, Gram)"
     if name in ("aten::segment_reduce", "aten::_segment_reduce_backward", "aten::index", "aten::index_put_",
                 "aten::_index_put_impl_", "aten::new_zeros"):
-        return "pooling (gather + segment max)"
+        return "pooling (gather + segment mean/max)"
     return "other (relu, copies, loss, autograd)"
 
 

@@ -19,9 +19,9 @@ How the 2-D network becomes a surface operator:
   down its rows), each interpolated from the 4 nearest points of that level
   (inverse squared distance; a sample within ``1e-3 s`` of a point takes that
   point's value, so on a pixel grid the sample is exact). The interpolation is
-  one precomputed sparse ``(9 N_l, N_l)`` matrix per level; a conv is one sparse
-  product and one dense ``(N_l, 9 C_in) @ (9 C_in, C_out)`` matmul, channels
-  last. Samples off the edge of an open surface read the nearest points
+  one precomputed sparse ``(9 N_l, N_l)`` matrix ``S`` per level; a conv is
+  ``(S F).view(N_l, 9 C_in) @ W``, channels last, evaluated as one dense matmul
+  and one sparse product with a small output each way (:class:`_StencilConv`). Samples off the edge of an open surface read the nearest points
   (clamped), where the 2-D network reads zero padding: only a border of one
   step per conv differs.
 - **2x2 pool.** Each level-``l + 1`` point pools (``avg``, the default, or ``max``) the
@@ -303,16 +303,18 @@ class VGG19Net(TapNetwork):
             spacing: the level-0 stencil step ``h`` in the cloud's units: one
                 pixel of the style at the chosen scale (level ``l`` uses
                 ``2**l * h``). Default the cloud's own :func:`point_spacing`. It
-                may be larger than the point spacing (each stencil then spans
-                several points); where the points are much sparser than ``h`` the
-                stencil aliases, so reduce the style to the points' spacing first.
+                may be larger than the point spacing (a stencil then spans several
+                points and a pooling disc holds more than 4). Below the point
+                spacing the stencil reads values interpolated between points (a
+                blurred picture of the pattern): reduce the style to the points'
+                spacing first, so that ``h`` is at least the point spacing.
             direction: where the style image's "up" points on the surface (its
                 rows, e.g. brick courses, run across it): ``None`` (+z; an image
                 facing +-z uses its own up, +y), ``"x"``/``"y"``/``"z"`` (optionally
                 signed) or a 3-vector, projected on each tangent plane and diffused.
 
         Returns:
-            A :class:`SurfacePyramid` (float64 geometry; :meth:`forward` casts).
+            A :class:`SurfacePyramid` in the cloud's dtype and device (built in float64).
 
         Raises:
             ConfigError: bad ``direction`` or ``spacing``.
