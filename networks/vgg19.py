@@ -258,6 +258,8 @@ class VGG19Net(TapNetwork):
     """
 
     init = "pretrained"
+    #: colours only: positions, normals and frames are fixed by prepare (offsets are refused)
+    moves_positions = False
 
     def __init__(self, pooling: str = "avg", *, last: str = "relu4_1", k: int = 16, seed: int = 0) -> None:
         super().__init__()

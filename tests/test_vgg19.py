@@ -186,7 +186,7 @@ def test_registered_and_frozen():
     assert net.taps == ("relu1_1", "relu1_2", "relu2_1", "relu2_2", "relu3_1", "relu3_2", "relu3_3", "relu3_4",
                         "relu4_1")
     assert net.default_layers == ("relu1_1", "relu2_1", "relu3_1", "relu4_1")
-    assert net.k == 16 and net.config["pooling"] == "avg"
+    assert net.k == 16 and net.config["pooling"] == "avg" and net.moves_positions is False
     assert not any(t.requires_grad for t in list(net.parameters()) + list(net.buffers()))
     assert networks.load("vgg19", last="relu5_1").taps[-1] == "relu5_1"
     with pytest.raises(ValueError, match="pretrained"):
