@@ -37,6 +37,9 @@ class TapNetwork(nn.Module, abc.ABC):
         weights_sha256: hash of the trained weights loaded, else ``None``.
         config: the architecture's arguments (recorded with every result).
         moves_positions: whether gradients reach ``xyz`` (offsets need it).
+        reads_style_grid: the network reads an image style on its own pixel grid
+            (one stencil step = one style pixel at ``style_scale``) rather than
+            resampled to the content's spacing and sampling pattern.
     """
 
     taps: tuple[str, ...] = ()
@@ -46,6 +49,7 @@ class TapNetwork(nn.Module, abc.ABC):
     weights_sha256: Optional[str] = None
     config: dict = {}
     moves_positions: bool = True
+    reads_style_grid: bool = False
 
     def per_point_taps(self) -> tuple[str, ...]:
         """Every tap but ``"global"``."""
@@ -65,10 +69,13 @@ class TapNetwork(nn.Module, abc.ABC):
                                   f"{list(self.taps)}")
         return list(layers)
 
-    def prepare(self, cloud: PointCloud, *, spacing: Optional[float] = None) -> Optional[Neighbourhoods]:
+    def prepare(self, cloud: PointCloud, *, spacing: Optional[float] = None,
+                direction: Any = None) -> Optional[Neighbourhoods]:
         """What the network needs that depends on positions only (neighbourhoods, pyramid),
         computed once for a cloud whose points do not move. ``spacing`` is the length
-        of one kernel unit at level 0 (default: the cloud's point spacing)."""
+        of one kernel unit at level 0 (default: the cloud's point spacing); ``direction``
+        the global direction its tangent frames follow (``None``: "up", see
+        :func:`pointstyle.geometry.parse_direction`)."""
         return None
 
     def precompute(self, xyz: torch.Tensor, nbh: Any) -> dict[str, Any]:

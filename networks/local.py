@@ -24,13 +24,13 @@ package offers a tangent-frame kernel-point convolution on CPU.
 from __future__ import annotations
 
 import math
-from typing import Optional, Sequence
+from typing import Any, Optional, Sequence
 
 import torch
 from torch import nn
 
 from ..cloud import PointCloud
-from ..geometry import Neighbourhoods, build_neighbourhoods
+from ..geometry import Neighbourhoods, build_neighbourhoods, parse_direction
 from .base import TapNetwork
 
 __all__ = ["TangentConv", "LocalNet", "kernel_points"]
@@ -186,9 +186,13 @@ class LocalNet(TapNetwork):
         """The pyramid level each tap's rows belong to."""
         return {name: layer.levels[1] for name, layer in zip(self.taps, self.layers)}
 
-    def prepare(self, cloud: PointCloud, *, spacing: Optional[float] = None) -> Neighbourhoods:
+    def prepare(self, cloud: PointCloud, *, spacing: Optional[float] = None,
+                direction: Any = None) -> Neighbourhoods:
+        """Neighbourhoods and kernel frames; ``direction`` (None, an axis name or a 3-vector) is the
+        global direction the smooth tangent field follows (see :func:`pointstyle.geometry.parse_direction`)."""
+        up = None if direction is None else parse_direction(direction)
         return build_neighbourhoods(cloud.xyz, cloud.normals, [layer.levels for layer in self.layers], k=self.k,
-                                    spacing=spacing)
+                                    spacing=spacing, up=up)
 
     def forward(
         self,

@@ -10,12 +10,12 @@ al. 2016); it is the weight-free reference the learned networks must beat.
 
 from __future__ import annotations
 
-from typing import Optional
+from typing import Any, Optional
 
 import torch
 
 from ..cloud import PointCloud
-from ..geometry import Neighbourhoods, build_neighbourhoods
+from ..geometry import Neighbourhoods, build_neighbourhoods, parse_direction
 from .base import TapNetwork
 from .local import TangentConv
 
@@ -47,9 +47,13 @@ class PatchNet(TapNetwork):
         self.default_layers = self.taps
         self.config = {"levels": levels, "k": self.k, "sigma": sigma, "rings": rings}
 
-    def prepare(self, cloud: PointCloud, *, spacing: Optional[float] = None) -> Neighbourhoods:
+    def prepare(self, cloud: PointCloud, *, spacing: Optional[float] = None,
+                direction: Any = None) -> Neighbourhoods:
+        """Neighbourhoods and kernel frames; ``direction`` (None, an axis name or a 3-vector) is the
+        global direction the smooth tangent field follows (see :func:`pointstyle.geometry.parse_direction`)."""
+        up = None if direction is None else parse_direction(direction)
         return build_neighbourhoods(cloud.xyz, cloud.normals, [st.levels for st in self.stencils], k=self.k,
-                                    spacing=spacing)
+                                    spacing=spacing, up=up)
 
     def precompute(self, xyz: torch.Tensor, nbh: Neighbourhoods) -> dict[str, list[torch.Tensor]]:
         """The kernel weights of every layer, as ``forward``'s ``weights``."""

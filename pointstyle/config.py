@@ -10,7 +10,7 @@ import dataclasses
 import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Literal, Optional, get_args
+from typing import Any, Literal, Optional, Union, get_args
 
 from .cloud import PointCloud
 from .errors import ConfigError, UnknownSettingError
@@ -90,6 +90,11 @@ class StyleConfig:
     """Tap of the content term; default the deepest per-point tap."""
     smooth_weight: float = 0.0
     """Weight of a colour smoothness term (mean squared colour difference to the k nearest neighbours)."""
+    direction: Optional[Union[str, tuple[float, float, float]]] = None
+    """The global direction the tangent frames follow on the content: where the style image's "up"
+    points on the surface, so its rows (stripes, brick courses) run across it. ``None``: +z (+y for a
+    cloud facing +-z); an axis name ``"x"``, ``"y"``, ``"z"`` (optionally signed, ``"-x"``) or a 3-vector,
+    projected on each tangent plane and diffused over the surface."""
     style_scale: float = 2.5
     """How large the style appears on the surface: the style's bounding-box diagonal relative to the
     content's. Larger values give a larger pattern."""
@@ -119,6 +124,12 @@ class StyleConfig:
 
     def __post_init__(self) -> None:
         # normalise sequences to tuples (the config is frozen and hashable in spirit)
+        if self.direction is not None and not isinstance(self.direction, str):
+            try:
+                object.__setattr__(self, "direction", tuple(float(v) for v in self.direction))
+            except (TypeError, ValueError):
+                raise ConfigError(f"direction must be None, an axis name or a 3-vector, got {self.direction!r}") \
+                    from None
         if self.layers is not None:
             if isinstance(self.layers, str):
                 raise ConfigError(f"layers must be a list of tap names, got the string {self.layers!r}")
@@ -173,6 +184,10 @@ class StyleConfig:
             raise ConfigError(f"colour_levels must be a non-empty list of levels >= 0, got {levels}")
         if self.layers is not None and (not self.layers or not all(isinstance(t, str) for t in self.layers)):
             raise ConfigError(f"layers must be a non-empty list of tap names or None, got {list(self.layers)}")
+        if self.direction is not None:
+            from .geometry import parse_direction
+
+            parse_direction(self.direction)  # raises naming `direction`
         if self.content_layer is not None and not isinstance(self.content_layer, str):
             raise ConfigError(f"content_layer must be a tap name or None, got {self.content_layer!r}")
 

@@ -8,11 +8,13 @@ scipy's KD-tree (indices carry no gradient); open3d estimates normals.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Any, Sequence, Union
 
 import numpy as np
 import torch
 from scipy.spatial import cKDTree
+
+from .errors import ConfigError
 
 __all__ = [
     "estimate_normals",
@@ -23,6 +25,7 @@ __all__ = [
     "tangent_field",
     "frame_smoothness",
     "default_up",
+    "parse_direction",
     "Neighbourhoods",
     "build_neighbourhoods",
 ]
@@ -307,3 +310,39 @@ def build_neighbourhoods(
     frames = torch.from_numpy(np.stack([t, b, nrm], axis=1)).to(dtype=xyz.dtype, device=xyz.device)
     levels = [torch.from_numpy(s.astype(np.int64)).to(xyz.device) for s in sel]
     return Neighbourhoods(h, levels, index, frames)
+
+
+_AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
+
+
+def parse_direction(direction: Any, normals: Union[np.ndarray, torch.Tensor, None] = None) -> np.ndarray:
+    """The global direction a frame field follows, as a unit 3-vector.
+
+    Args:
+        direction: ``None`` (:func:`pointstyle.geometry.default_up` of ``normals``:
+            +z, or +y for an image facing +-z), an axis name ``"x"``, ``"y"``,
+            ``"z"`` (optionally signed: ``"-x"``, ``"+z"``), or a finite nonzero
+            3-vector.
+        normals: ``(N, 3)``, used only for ``None``.
+
+    Raises:
+        ConfigError: anything else (the message names ``direction``).
+    """
+    if direction is None:
+        return np.asarray(default_up(normals if normals is not None else np.zeros((0, 3))), dtype=np.float64)
+    if isinstance(direction, str):
+        key = direction.strip().lower()
+        sign = -1.0 if key.startswith("-") else 1.0
+        key = key.lstrip("+-")
+        if key not in _AXES:
+            raise ConfigError(f"direction must be None, 'x', 'y', 'z' (optionally signed) or a 3-vector, "
+                              f"got {direction!r}")
+        return sign * np.asarray(_AXES[key])
+    try:
+        vec = np.asarray(direction, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        vec = None
+    if vec is None or vec.shape != (3,) or not np.isfinite(vec).all() or np.linalg.norm(vec) < 1e-12:
+        raise ConfigError(f"direction must be None, 'x', 'y', 'z' (optionally signed) or a finite nonzero "
+                          f"3-vector, got {direction!r}")
+    return vec / np.linalg.norm(vec)

@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -19,7 +20,8 @@ from . import geometry
 from .cloud import PointCloud
 from .errors import InputError
 
-__all__ = ["normalise_cloud", "sampling_regularity", "prepare_style", "is_flat", "resample_flat"]
+__all__ = ["normalise_cloud", "sampling_regularity", "prepare_style", "prepare_image_style", "image_pitch", "is_flat",
+           "resample_flat"]
 
 
 def normalise_cloud(cloud: PointCloud, dtype: torch.dtype = torch.float32
@@ -136,3 +138,59 @@ def resample_flat(cloud: PointCloud, pitch: float, *, regular: bool, seed: int =
     return PointCloud.create(np.concatenate([q, z], 1), normals, col.clip(0, 1), dtype=torch.float64)
 
 
+
+
+def image_pitch(height: int, width: int, style_scale: float) -> float:
+    """One pixel's size on the surface when an ``height x width`` image is laid at ``style_scale``
+    (its bounding-box diagonal, over the pixel centres, is ``style_scale`` content diagonals)."""
+    return float(style_scale) / max(math.hypot(width - 1, height - 1), 1e-12)
+
+
+def prepare_image_style(style: PointCloud, spacing: float, style_scale: float, max_points: int
+                        ) -> tuple[PointCloud, float]:
+    """An image style kept on its pixel grid, for a network that reads it there (``vgg19``).
+
+    The rule: one stencil step on the surface is one style pixel at
+    ``style_scale`` (:func:`image_pitch`), unless the content's points are
+    sparser than that; then the image is first reduced by area averaging (a box
+    filter) so that one pixel is one point spacing. A grid larger than
+    ``max_points`` pixels is cropped to its centre (texture statistics are
+    stationary). The cloud is laid as :func:`pointstyle.io.image_to_cloud` lays
+    an image (columns along +x, rows down -y, normals +z), centred at 0.
+
+    Args:
+        style: a flat cloud from an image (:func:`is_flat`).
+        spacing: the content's point spacing (after normalising to unit diagonal).
+        style_scale: the style's diagonal over the content's.
+        max_points: most pixels kept.
+
+    Returns:
+        ``(grid cloud (float64), pitch)``: ``pitch`` is the grid step, the level-0
+        stencil step for the network.
+    """
+    from PIL import Image
+
+    from .baselines.unwrap import flat_cloud_to_image
+
+    img = flat_cloud_to_image(style)
+    h, w = img.shape[:2]
+    pitch = image_pitch(h, w, style_scale)
+    if pitch < spacing:  # the points are sparser than a pixel: reduce the image to the points' spacing
+        f = spacing / pitch
+        w2, h2 = max(2, int(round(w / f))), max(2, int(round(h / f)))
+        img = np.stack([np.asarray(Image.fromarray(img[:, :, c].astype(np.float32), mode="F")
+                                   .resize((w2, h2), Image.Resampling.BOX)) for c in range(3)], axis=-1)
+        pitch *= w / w2
+        h, w = h2, w2
+    if h * w > max_points:  # a centred window of the same aspect
+        k = math.sqrt(max_points / (h * w))
+        hh, ww = max(2, int(h * k)), max(2, int(w * k))
+        top, left = (h - hh) // 2, (w - ww) // 2
+        img = img[top:top + hh, left:left + ww]
+        h, w = hh, ww
+    rows, cols = np.mgrid[0:h, 0:w]
+    xyz = np.stack([(cols.ravel() - (w - 1) / 2) * pitch, ((h - 1) / 2 - rows.ravel()) * pitch,
+                    np.zeros(h * w)], axis=1)
+    normals = np.tile([0.0, 0.0, 1.0], (h * w, 1))
+    rgb = np.clip(img.reshape(-1, 3), 0.0, 1.0)
+    return PointCloud.create(xyz, normals, rgb, dtype=torch.float64), pitch

@@ -32,7 +32,7 @@ from .colour_field import ColourField
 from .config import LOSSES, StyleConfig, StyleResult
 from .errors import ConfigError, InputError
 from .optim import minimise
-from .prepare import normalise_cloud, prepare_style, sampling_regularity
+from .prepare import is_flat, normalise_cloud, prepare_image_style, prepare_style, sampling_regularity
 
 __all__ = ["transfer", "style_term", "bounded_offsets"]
 
@@ -142,12 +142,17 @@ def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig) -> StyleR
     c, centre, scale = normalise_cloud(content, dtype)
     h = geometry.point_spacing(c.xyz)
     regularity = sampling_regularity(c.xyz)
-    s = prepare_style(style, h, cfg.style_scale, cfg.max_style_points, cfg.seed, regularity).to(dtype=dtype)
+    step = h  # the level-0 kernel step on both clouds
+    if net.reads_style_grid and is_flat(style):  # an image, kept on its pixel grid
+        s, step = prepare_image_style(style, h, cfg.style_scale, cfg.max_style_points)
+        s = s.to(dtype=dtype)
+    else:
+        s = prepare_style(style, h, cfg.style_scale, cfg.max_style_points, cfg.seed, regularity).to(dtype=dtype)
     if len(s) < net.k:
         raise InputError(f"style has {len(s)} point(s) after resampling to the content's spacing; "
                          f"increase style_scale or use a larger style")
-    nb_c = net.prepare(c, spacing=h)
-    nb_s = net.prepare(s, spacing=h)
+    nb_c = net.prepare(c, spacing=step, direction=cfg.direction)
+    nb_s = net.prepare(s, spacing=step)  # a flat style's frames: its own image axes
     with torch.no_grad():
         f_s = net(s.xyz, s.normals, s.rgb, nb_s)
         f_c = net(c.xyz, c.normals, c.rgb, nb_c)
@@ -233,6 +238,7 @@ def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig) -> StyleR
         "content_points": len(c),
         "style_points": len(s),
         "spacing": h,
+        "kernel_step": step,
         "content_regularity": regularity,
         "network": cfg.network,
         "network_init": net.init,

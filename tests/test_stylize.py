@@ -344,3 +344,55 @@ def test_offsets_far_from_the_origin_move_points_by_a_fraction_of_the_diagonal(s
     diag = float((far.xyz.max(0).values - far.xyz.min(0).values).norm())
     assert float(moved.max()) < 0.05 * diag + 1e-9
     assert float(moved.max()) > 1e-6 * diag, "the offsets should have moved some points"
+
+
+# ---------------------------------------------------------------------------- image styles on their grid
+def test_image_style_grid_rule():
+    """One stencil step is one style pixel at style_scale, unless the points are sparser: then the
+    image is box-reduced to the point spacing; a large grid is cropped to its centre."""
+    from pointstyle.baselines.unwrap import flat_cloud_to_image
+    from pointstyle.io import image_to_cloud
+    from pointstyle.prepare import image_pitch, prepare_image_style
+
+    img = (np.random.default_rng(0).random((64, 96, 3)) * 255).astype(np.uint8)
+    flat = image_to_cloud(img)
+    pitch = image_pitch(64, 96, 2.5)
+    assert pitch == pytest.approx(2.5 / np.hypot(95, 63))
+    s, step = prepare_image_style(flat, pitch / 10, 2.5, 10 ** 6)  # dense points: the image as it is
+    assert step == pytest.approx(pitch) and len(s) == 64 * 96
+    assert np.abs(flat_cloud_to_image(s) * 255 - img).max() < 1e-3
+    s, step = prepare_image_style(flat, 4 * pitch, 2.5, 10 ** 6)  # sparse points: reduced 4x by area
+    assert step == pytest.approx(4 * pitch) and len(s) == 16 * 24
+    reduced = flat_cloud_to_image(s)
+    np.testing.assert_allclose(reduced[0, 0], img[:4, :4].reshape(-1, 3).mean(0) / 255, atol=1e-4)
+    s, step = prepare_image_style(flat, pitch, 2.5, 1000)  # cropped, pitch kept
+    assert len(s) <= 1000 and step == pytest.approx(pitch)
+
+
+def test_vgg19_reads_an_image_style_on_its_grid(sphere, style_image):
+    res = stylize(sphere, style_image, network="vgg19", style_loss="gram", steps=2, progress=False,
+                  style_scale=2.5)
+    from pointstyle.prepare import image_pitch
+
+    expected = max(image_pitch(*style_image.shape[:2], 2.5), res.info["spacing"])
+    assert res.info["kernel_step"] == pytest.approx(expected, rel=0.05)
+    assert res.info["network_init"] == "pretrained"
+    assert res.history[-1] < res.history[0]
+
+
+@pytest.mark.parametrize("bad", ["w", "xy", [1, 0], [0, 0, 0], [float("nan"), 0, 1]])
+def test_bad_direction_names_the_field(bad):
+    with pytest.raises(ValueError, match="direction"):
+        StyleConfig(direction=bad)
+
+
+def test_direction_turns_the_frames(sphere):
+    """The local network's frames follow `direction`: its features change when it does."""
+    net = networks.load("local")
+    f = {}
+    for d in ("z", "x"):
+        nb = net.prepare(sphere, direction=d)
+        with torch.no_grad():
+            f[d] = net(sphere.xyz, sphere.normals, sphere.rgb, nb)["conv1"]
+    assert not torch.allclose(f["z"], f["x"], atol=1e-4)
+    assert StyleConfig(direction=[0, 0, 2]).direction == (0.0, 0.0, 2.0)

@@ -18,7 +18,8 @@ from pointstyle import PointCloud, networks  # noqa: E402
 from pointstyle.baselines.vgg import vgg_features  # noqa: E402
 from pointstyle.errors import ConfigError  # noqa: E402
 from pointstyle.io import image_to_cloud  # noqa: E402
-from pointstyle.networks.vgg19 import VGG19Net, parse_direction  # noqa: E402
+from pointstyle.geometry import parse_direction  # noqa: E402
+from pointstyle.networks.vgg19 import VGG19Net  # noqa: E402
 
 #: border (in pixels of the tap's level) where clamped sampling and zero padding differ:
 #: one per conv at that level, plus half (rounded up) of the previous level's after a pool
