@@ -10,16 +10,20 @@ import dataclasses
 import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Literal, Optional, get_args
+from typing import Any, Literal, Mapping, Optional, Union, get_args
 
 from .cloud import PointCloud
 from .errors import ConfigError, UnknownSettingError
 
-__all__ = ["StyleConfig", "StyleResult", "LOSSES", "Loss", "Optimizer", "Weights", "DType"]
+__all__ = ["StyleConfig", "StyleResult", "LOSSES", "Loss", "CONTENT_LOSSES", "ContentLossKind", "Optimizer",
+           "Weights", "DType"]
 
 #: style losses understood by ``StyleConfig.style_loss``
-Loss = Literal["gram", "swd", "gram+swd", "nnfm"]
+Loss = Literal["gram", "swd", "gram+swd", "nnfm", "chamfer", "hausdorff", "sum"]
 LOSSES: tuple[str, ...] = get_args(Loss)
+#: content losses understood by ``StyleConfig.content_loss``
+ContentLossKind = Literal["mse", "chamfer", "hausdorff"]
+CONTENT_LOSSES: tuple[str, ...] = get_args(ContentLossKind)
 Optimizer = Literal["lbfgs", "adam"]
 Weights = Literal["random", "trained"]
 DType = Literal["float32", "float64"]
@@ -66,14 +70,28 @@ class StyleConfig:
     """Seed of the network's random initialisation."""
     layers: Optional[tuple[str, ...]] = None
     """Taps whose features are matched to the style; default every per-point tap."""
+    layer_weights: Optional[Union[dict[str, float], tuple[float, ...]]] = None
+    """Weight of each tap's style loss: a mapping ``{tap: weight}`` (taps it does not name weigh 1;
+    every tap it names must be one of the matched taps) or a sequence aligned with ``layers`` (which
+    must then be given). ``None``: every tap weighs 1. The style term is
+    ``style_weight * sum_tap layer_weight[tap] * loss_tap``."""
     style_loss: Loss = "swd"
     """Loss between result and style features at each tap: ``"swd"`` (sliced Wasserstein: the whole
     feature distribution, Heitz et al. 2021; best on photographs), ``"gram"`` (Gatys: Gram matrices;
     best on regular periodic patterns such as stripes, use it with ``palette_weight=1``),
-    ``"gram+swd"`` (both) or ``"nnfm"`` (nearest-neighbour feature matching)."""
+    ``"gram+swd"`` (both), ``"nnfm"`` (nearest-neighbour feature matching), or the losses of
+    Mazeika & Whitehead (2018) between the two feature *sets*: ``"chamfer"`` (Euclidean Chamfer
+    distance, mean of each direction, summed), ``"hausdorff"`` (Hausdorff distance) and ``"sum"``
+    (squared feature differences of corresponding rows, as a mean: the seed's squared sum over
+    ``N x C``; the style's rows are first resampled to the result's row count by a seeded random
+    draw, without replacement where the style has more rows, with extra draws where it has fewer).
+    Chamfer and Hausdorff use the exact, memory-bounded nearest-neighbour search of
+    :mod:`pointstyle.losses`."""
     style_weight: float = 1.0
     """Weight of the style term. Each tap's loss is divided by the style's own scale at that tap
-    (mean squared Gram entry, or mean squared projected feature), so taps weigh alike."""
+    (mean squared Gram entry; mean squared feature for ``"swd"`` and ``"sum"``; root mean squared
+    feature-row norm for ``"chamfer"`` and ``"hausdorff"``, which are distances, not squares), so taps
+    weigh alike and scaling a tap's features leaves its loss unchanged."""
     palette_weight: float = 16.0
     """Weight of a palette term: sliced Wasserstein distance between result and style colours. High
     (16) by default: with ``style_loss="swd"`` it removes off-palette specks that the patch
@@ -85,7 +103,11 @@ class StyleConfig:
     With Adam they are redrawn every step."""
     content_weight: float = 0.0
     """Weight of the content term: feature MSE to the original content at ``content_layer``,
-    divided by the mean square of those features."""
+    divided by the mean square of those features (see ``content_loss``)."""
+    content_loss: ContentLossKind = "mse"
+    """The content term's loss: ``"mse"`` (point ``i`` of the result against point ``i`` of the
+    content), or ``"chamfer"`` / ``"hausdorff"`` between the two feature sets (divided by the root
+    mean squared row norm of the content's features)."""
     content_layer: Optional[str] = None
     """Tap of the content term; default the deepest per-point tap."""
     smooth_weight: float = 0.0
@@ -123,6 +145,15 @@ class StyleConfig:
             if isinstance(self.layers, str):
                 raise ConfigError(f"layers must be a list of tap names, got the string {self.layers!r}")
             object.__setattr__(self, "layers", tuple(self.layers))
+        lw = self.layer_weights
+        if lw is not None:
+            if isinstance(lw, Mapping):
+                object.__setattr__(self, "layer_weights", dict(lw))
+            elif isinstance(lw, (str, bytes)) or not hasattr(lw, "__iter__"):
+                raise ConfigError(f"layer_weights must be a mapping {{tap: weight}} or a list of weights aligned "
+                                  f"with layers, got {lw!r}")
+            else:
+                object.__setattr__(self, "layer_weights", tuple(lw))
         try:
             levels = tuple(self.colour_levels)
         except TypeError:
@@ -145,6 +176,7 @@ class StyleConfig:
         choice("network", tuple(networks.available()))
         choice("weights", (None,) + get_args(Weights))
         choice("style_loss", LOSSES)
+        choice("content_loss", CONTENT_LOSSES)
         choice("dtype", get_args(DType))
         if self.network_options is not None and not isinstance(self.network_options, dict):
             raise ConfigError(f"network_options must be a dict of architecture arguments, got "
@@ -173,8 +205,55 @@ class StyleConfig:
             raise ConfigError(f"colour_levels must be a non-empty list of levels >= 0, got {levels}")
         if self.layers is not None and (not self.layers or not all(isinstance(t, str) for t in self.layers)):
             raise ConfigError(f"layers must be a non-empty list of tap names or None, got {list(self.layers)}")
+        self._validate_layer_weights()
         if self.content_layer is not None and not isinstance(self.content_layer, str):
             raise ConfigError(f"content_layer must be a tap name or None, got {self.content_layer!r}")
+
+    def _validate_layer_weights(self) -> None:
+        lw = self.layer_weights
+        if lw is None:
+            return
+
+        def number(where: str, v: Any) -> None:
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (v >= 0 and math.isfinite(v)):
+                raise ConfigError(f"layer_weights{where} must be a non-negative finite number, got {v!r}")
+
+        if isinstance(lw, dict):
+            if not lw:
+                raise ConfigError("layer_weights must name at least one tap (or be None)")
+            for tap, v in lw.items():
+                if not isinstance(tap, str):
+                    raise ConfigError(f"layer_weights keys must be tap names, got {tap!r}")
+                number(f"[{tap!r}]", v)
+                if self.layers is not None and tap not in self.layers:
+                    raise ConfigError(f"layer_weights names {tap!r}, which is not one of layers "
+                                      f"{list(self.layers)}")
+            return
+        if self.layers is None:
+            raise ConfigError("layer_weights as a list needs layers (the taps it is aligned with); give "
+                              "layers=[...] or a mapping {tap: weight}")
+        if len(lw) != len(self.layers):
+            raise ConfigError(f"layer_weights has {len(lw)} weight(s) but layers has {len(self.layers)} tap(s) "
+                              f"{list(self.layers)}")
+        for i, v in enumerate(lw):
+            number(f"[{i}]", v)
+
+    def tap_weights(self, layers: Any) -> dict[str, float]:
+        """The weight of each matched tap (``layers``: the taps the run matches), from ``layer_weights``.
+
+        Raises:
+            ConfigError: ``layer_weights`` names a tap that is not matched.
+        """
+        layers = list(layers)
+        lw = self.layer_weights
+        if lw is None:
+            return {t: 1.0 for t in layers}
+        if isinstance(lw, dict):
+            extra = [t for t in lw if t not in layers]
+            if extra:
+                raise ConfigError(f"layer_weights names {extra}, not among the matched taps {layers}")
+            return {t: float(lw.get(t, 1.0)) for t in layers}
+        return {t: float(w) for t, w in zip(self.layers or layers, lw)}
 
     def replace(self, **changes: Any) -> "StyleConfig":
         """A copy with some fields changed (checked like a new config)."""

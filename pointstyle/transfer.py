@@ -59,17 +59,62 @@ class _Sum(torch.nn.Module):
         return out
 
 
+class _SetDistance(torch.nn.Module):
+    """Chamfer or Hausdorff distance (Euclidean) from the result's feature set to fixed style features."""
+
+    def __init__(self, style_features: torch.Tensor, kind: str) -> None:
+        super().__init__()
+        self.kind = kind
+        self.register_buffer("style", style_features.detach())
+
+    def forward(self, features: torch.Tensor) -> torch.Tensor:
+        from .losses import chamfer_distance, hausdorff_distance
+
+        f = chamfer_distance if self.kind == "chamfer" else hausdorff_distance
+        return f(features, self.style)
+
+
+class _Corresponding(torch.nn.Module):
+    """Mean squared difference of row ``i`` of the result to row ``i`` of the style, whose rows were
+    resampled to ``n`` (a seeded draw: without replacement from a larger style, with extra draws
+    with replacement for a smaller one, as :mod:`pointstyle.baselines.mazeika` does)."""
+
+    def __init__(self, style_features: torch.Tensor, n: int, seed: int) -> None:
+        super().__init__()
+        m = len(style_features)
+        if m == n:
+            target = style_features
+        else:
+            g = torch.Generator().manual_seed(int(seed) + 1)
+            idx = torch.randperm(m, generator=g)[:n] if m >= n else torch.cat(
+                [torch.randperm(m, generator=g), torch.randint(m, (n - m,), generator=g)])
+            target = style_features[idx.to(style_features.device)]
+        self.register_buffer("target", target.detach())
+
+    def forward(self, features: torch.Tensor) -> torch.Tensor:
+        from .losses import content_loss
+
+        return content_loss(features, self.target)
+
+
+def _rms_row_norm(features: torch.Tensor) -> float:
+    return float(torch.sqrt((features.double() ** 2).sum(-1).mean()))
+
+
 def style_term(kind: str, style_features: torch.Tensor, cfg: StyleConfig, round_: int = 0,
                n: Optional[int] = None) -> torch.nn.Module:
     """A style loss against fixed style features, divided by the style's own scale
     (mean squared Gram entry, or mean squared feature), so taps weigh alike.
 
     Args:
-        kind: one of :data:`pointstyle.config.LOSSES`.
+        kind: one of :data:`pointstyle.config.LOSSES` (see ``StyleConfig.style_loss``); ``"chamfer"``
+            and ``"hausdorff"`` are divided by the style's rms feature-row norm (they are lengths),
+            ``"sum"`` by its mean squared feature.
         style_features: ``(M, C)`` features of the style at one tap.
         cfg: the run's settings (projections, seed, optimizer).
         round_: index of the slice draw (sliced Wasserstein directions change with it).
-        n: rows of the result's features (sliced Wasserstein to a size, with L-BFGS).
+        n: rows of the result's features (sliced Wasserstein to a size, with L-BFGS; the rows the
+            style is resampled to for ``"sum"``).
     """
     from .losses import GramLoss, NNFMLoss, SlicedWassersteinLoss, SlicedWassersteinToSize
 
@@ -88,6 +133,11 @@ def style_term(kind: str, style_features: torch.Tensor, cfg: StyleConfig, round_
         return _Normalised(NNFMLoss(style_features), 1.0)
     if kind == "gram+swd":
         return _Sum(style_term("gram", style_features, cfg, round_, n), style_term("swd", style_features, cfg, round_, n))
+    if kind in ("chamfer", "hausdorff"):  # distances: divided by a length, the rms feature-row norm
+        return _Normalised(_SetDistance(style_features, kind), _rms_row_norm(style_features))
+    if kind == "sum":
+        rows = len(style_features) if n is None else n
+        return _Normalised(_Corresponding(style_features, rows, cfg.seed), float((style_features ** 2).mean()))
     raise ConfigError(f"style_loss must be one of {LOSSES}, got {kind!r}")
 
 
@@ -161,6 +211,9 @@ def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig) -> StyleR
     style_terms, palette = make_terms(0)
     content_target = f_c[content_layer]
     content_norm = float((content_target ** 2).mean().clamp_min(1e-12))
+    content_set = (style_term(cfg.content_loss, content_target, cfg)  # chamfer / hausdorff to the content's set
+                   if cfg.content_loss != "mse" and cfg.content_weight > 0 else None)
+    tap_weights = cfg.tap_weights(layers)  # style_weight * layer weight * normalised loss, per tap
     cache = net.precompute(c.xyz, nb_c) if not cfg.offsets else {}
     nbr = None
     if cfg.smooth_weight > 0 or cfg.offsets:
@@ -181,11 +234,15 @@ def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig) -> StyleR
         feats = net(xyz, c.normals, rgb, nb_c, **cache)
         out = {"range": 100.0 * ColourField.range_penalty(rgb)}
         for name in layers:
-            out[f"style/{name}"] = cfg.style_weight * style_terms[name](feats[name])
+            if tap_weights[name] > 0:
+                out[f"style/{name}"] = cfg.style_weight * tap_weights[name] * style_terms[name](feats[name])
         if palette is not None:
             out["palette"] = cfg.palette_weight * palette(rgb)
         if cfg.content_weight > 0:
-            out["content"] = cfg.content_weight * ((feats[content_layer] - content_target) ** 2).mean() / content_norm
+            if content_set is not None:
+                out["content"] = cfg.content_weight * content_set(feats[content_layer])
+            else:
+                out["content"] = cfg.content_weight * ((feats[content_layer] - content_target) ** 2).mean() / content_norm
         if cfg.smooth_weight > 0 and nbr is not None:
             out["smooth"] = cfg.smooth_weight * _neighbour_mean_sq(rgb, nbr)
         if raw_offsets is not None and nbr is not None:
@@ -239,6 +296,7 @@ def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig) -> StyleR
         "network_config": net.config,
         "weights_sha256": net.weights_sha256,
         "layers": layers,
+        "layer_weights": tap_weights,
         "content_layer": content_layer,
         "optimizer_resets": run.resets,
         "evaluations": run.evaluations,
