@@ -5,6 +5,7 @@
     pointstyle demo --out DIR [--steps N] [--force]
     pointstyle render CLOUD --output X.png [--force]
     pointstyle bench --suite quick|full --out DIR
+    pointstyle sweep CONFIG.toml --out DIR [--workers N] [--ray ADDRESS|local] [--only K=V] [--limit N]
     pointstyle networks train NAME [--minutes M] [--seed S] [--out DIR] [--force]
     pointstyle networks eval NAME [--random-weights] [--samples N] [--weights-dir DIR]
 
@@ -225,6 +226,18 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from .sweep import parse_only, run_sweep
+
+    res = run_sweep(args.config, args.out, workers=args.workers, ray=args.ray, threads=args.threads,
+                    only=parse_only(args.only), limit=args.limit, retry_failed=True if args.retry_failed else None,
+                    log=None if args.quiet else print)
+    print(f"{res['ran']} run(s) done ({res['failed']} failed), {res['skipped']} skipped as finished, "
+          f"{res['seconds']:.0f} s; wrote {res['csv']}" + (f", {res['sheet']} and {res['heatmap']}" if res['sheet']
+                                                            else ""))
+    return 0
+
+
 def _int_list(text: Optional[str], what: str, length: Optional[int] = None) -> Optional[tuple[int, ...]]:
     from .errors import ConfigError
 
@@ -360,6 +373,21 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--out", required=True, help="output folder (a rerun resumes from the runs found there)")
     b.add_argument("--only", default=None, help="comma-separated experiments: accuracy, scaling, stability")
     b.set_defaults(func=_cmd_bench)
+
+    sw = sub.add_parser("sweep", help="run (or resume) a grid of runs described in a TOML file")
+    sw.add_argument("config", help="sweep file (TOML: [sweep], [fixed], [grid]; see examples/sweeps/)")
+    sw.add_argument("--out", required=True, help="output folder (a rerun skips the runs finished there)")
+    sw.add_argument("--workers", type=int, default=None,
+                    help="processes (default: cores / threads); 1 runs in this process")
+    sw.add_argument("--threads", type=int, default=None, help="torch threads per run (default the config's, 1)")
+    sw.add_argument("--ray", default=None, metavar="ADDRESS",
+                    help="run on a Ray cluster: its address, or 'local' to start one here (pip install 'pointstyle[ray]')")
+    sw.add_argument("--only", action="append", default=None, metavar="KEY=LABEL[,LABEL]",
+                    help="run only the runs with these labels (repeatable; e.g. --only network=local)")
+    sw.add_argument("--limit", type=int, default=None, help="run at most this many of the selected runs")
+    sw.add_argument("--retry-failed", dest="retry_failed", action="store_true", help="rerun runs recorded as failed")
+    sw.add_argument("--quiet", action="store_true", help="no line per run")
+    sw.set_defaults(func=_cmd_sweep)
 
     n = sub.add_parser("networks", help="train or evaluate the feature networks")
     nsub = n.add_subparsers(dest="networks_command", required=True)
