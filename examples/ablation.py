@@ -1,63 +1,51 @@
-"""Layer / loss / network ablation on one content/style pair.
+"""Layer / loss / network ablation on one content/style pair: a thin caller of ``pointstyle.sweep``.
 
-    python examples/ablation.py [--steps N] [--out DIR]
+    python examples/ablation.py [--steps N] [--out DIR] [--networks patch,local] [--losses swd,gram]
+                                [--points N] [--workers N]
 
-Runs ``stylize`` for each network x style loss (and, for the default
-network, each single tap alone, as Mazeika & Whitehead did), scores every
-result with the network-free metrics and writes ``ablation.csv`` and a sheet
-PNG per network.
+For each network x style loss: the network's default taps together, then each
+tap alone (as Mazeika & Whitehead did). Every run is scored with the
+network-free metrics; the sweep writes ``DIR/runs.csv``, ``DIR/sheet.png``
+(rows: taps, columns: losses, one panel per network), ``DIR/heatmap.png``
+(texture ratio) and each run's PLY / PNG / JSON under ``DIR/runs/``. A rerun
+skips the runs already done. The same grid as a file: ``examples/sweeps/seed_layers.toml``
+(``pointstyle sweep CONFIG --out DIR``).
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
-import time
-from pathlib import Path
 
-import pointstyle as ps
 from pointstyle import networks
-from pointstyle.stylize import evaluate_result
-from pointstyle.data.make_demo import demo_content, demo_style
-from pointstyle.io import image_to_cloud
-from pointstyle.render import save_png, sheet
+from pointstyle.sweep import run_sweep
+
+
+def config(nets: list[str], losses: list[str], steps: int, points: int) -> dict:
+    """The sweep: one [[grid]] table per network (each has its own tap names)."""
+    grids = []
+    for net in nets:
+        model = networks.load(net)
+        taps = list(model.default_layers or model.per_point_taps())
+        grids.append({"network": [net], "layers": ["default"] + taps, "style_loss": losses})
+    return {"sweep": {"name": "ablation", "rows": "layers", "cols": "style_loss", "metric": "texture_ratio",
+                      "render_size": 160},
+            "fixed": {"pair": "blob-stripes", "points": points, "steps": steps},
+            "grid": grids}
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--steps", type=int, default=60)
     ap.add_argument("--out", default="out_ablation")
     ap.add_argument("--networks", default="patch,local")
     ap.add_argument("--losses", default="swd,gram")
     ap.add_argument("--points", type=int, default=8000, help="points of the demo content")
+    ap.add_argument("--workers", type=int, default=None, help="processes (default: one per core); 1: this process")
     args = ap.parse_args()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    content, style = demo_content(args.points), image_to_cloud(demo_style())
-    runs = []
-    for net in args.networks.split(","):
-        taps = list(getattr(networks.load(net), "default_layers", []))
-        variants = [(loss, None) for loss in args.losses.split(",")]
-        first = args.losses.split(",")[0]
-        variants += [(first, [t]) for t in taps]  # one tap at a time, with the first loss
-        columns = [("style", style)]
-        for loss, layers in variants:
-            t0 = time.perf_counter()
-            r = ps.stylize(content, style, network=net, style_loss=loss, layers=layers, steps=args.steps,
-                           progress=False)
-            m = evaluate_result(content, style, r.cloud, r.config)
-            label = f"{net}/{loss}/{'+'.join(layers) if layers else 'all'}"
-            runs.append({"run": label, "seconds": round(time.perf_counter() - t0, 2),
-                         "palette_ratio": m["palette_ratio"], "pattern": m["pattern"],
-                         "texture_ratio": m["texture_ratio"]})
-            columns.append((label, r.cloud))
-            print(runs[-1], flush=True)
-        save_png(sheet(columns, size=224), out / f"ablation_{net}.png")
-    with open(out / "ablation.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(runs[0]))
-        w.writeheader()
-        w.writerows(runs)
-    print(f"wrote {out}/ablation.csv")
+    cfg = config([n for n in args.networks.split(",") if n], [x for x in args.losses.split(",") if x], args.steps,
+                 args.points)
+    res = run_sweep(cfg, args.out, workers=args.workers)
+    print(f"wrote {res['csv']}, {res['sheet']} and {res['heatmap']}")
 
 
 if __name__ == "__main__":

@@ -33,13 +33,14 @@ def test_colour_transfer_example(tmp_path):
 
 def test_ablation_example(tmp_path):
     _run([str(ROOT / "examples" / "ablation.py"), "--steps", "1", "--networks", "patch", "--losses", "swd",
-          "--points", "1000",
-          "--out", str(tmp_path / "ab")], tmp_path)
-    rows = list(csv.DictReader(open(tmp_path / "ab" / "ablation.csv")))
-    # the loss over all taps, then each of the patch pyramid's five taps alone
-    assert [r["run"] for r in rows] == ["patch/swd/all"] + [f"patch/swd/patch{i}" for i in range(1, 6)]
+          "--points", "400", "--workers", "1", "--out", str(tmp_path / "ab")], tmp_path)
+    rows = list(csv.DictReader(open(tmp_path / "ab" / "runs.csv")))
+    # the loss over the default taps, then each of the patch pyramid's five taps alone
+    assert sorted(r["label"] for r in rows) == sorted(
+        [f"network=patch, layers={t}, style_loss=swd" for t in ["default"] + [f"patch{i}" for i in range(1, 6)]])
+    assert all(r["status"] == "ok" for r in rows)
     assert all(float(r["palette_ratio"]) >= 0 and float(r["texture_ratio"]) >= 0 for r in rows)
-    assert (tmp_path / "ab" / "ablation_patch.png").exists()
+    assert (tmp_path / "ab" / "sheet.png").exists() and (tmp_path / "ab" / "heatmap.png").exists()
 
 
 def test_mixin_example(tmp_path):
