@@ -815,7 +815,8 @@ def report(out: PathLike, cfg: SweepConfig, runs: Sequence[Run]) -> dict[str, Op
         w.writerows(rows)
     if not recs:
         return {"csv": csv_path, "sheet": None, "heatmap": None}
-    layout = _layout(cfg, runs)
+    layout = [p for p in _layout(cfg, runs)  # panels with no record (not selected yet) are left out
+              if any(k in {r.key for r, _ in recs} for ks in p["cells"].values() for k in ks)]
     sheet = contact_sheet(out, layout, dict((r.key, rec) for r, rec in recs), cfg, out / "sheet.png")
     heat = heatmap(layout, dict((r.key, rec) for r, rec in recs), cfg, out / "heatmap.png")
     return {"csv": csv_path, "sheet": sheet, "heatmap": heat}
@@ -903,10 +904,10 @@ def contact_sheet(out: Path, layout: list[dict], recs: dict[str, dict], cfg: Swe
                 img.paste(tile, (x, y))
                 v = _metric(rec, cfg.metric)
                 status = rec.get("status", "")
-                text = f"{cfg.metric[:12]} {v:.3g}" if math.isfinite(v) else ""
+                text = f"{cfg.metric} {v:.3g}" if math.isfinite(v) else ""
                 if status not in ("ok", ""):
                     text = f"{status} {text}"
-                d.text((x + 4, y + cs + 2), text[:cs // 5], fill=(0, 0, 0) if status == "ok" else (200, 40, 40))
+                d.text((x + 4, y + cs + 2), text[:cs // 5 + 4], fill=(0, 0, 0) if status == "ok" else (200, 40, 40))
         blocks.append(np.asarray(img))
     width = max(b.shape[1] for b in blocks)
     caption = Image.new("RGB", (width, 22), (255, 255, 255))
