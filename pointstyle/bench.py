@@ -159,7 +159,7 @@ def _pyvista_mesh(name: str):
     return trimesh.load(os.path.join(os.path.dirname(spec.origin), "examples", name), force="mesh")
 
 
-PAIR_NAMES = ("blob-stripes", "blob-coffee", "torus-ihc", "ant-chelsea", "torus-cells")
+PAIR_NAMES = ("blob-stripes", "blob-coffee", "torus-ihc", "ant-chelsea", "torus-cells", "capsule-bricks")
 
 
 def cells_cloud(points: int = 20000, seed: int = 0):
@@ -190,7 +190,9 @@ def pairs(names: Sequence[str] = PAIR_NAMES, points: int = 8000, seed: int = 0) 
     - ``torus-ihc``: a trimesh torus with a colour ramp and ``skimage.data.immunohistochemistry()``;
     - ``ant-chelsea``: pyvista's ``ant.ply`` (a real mesh, 912 faces) with a colour ramp
       and ``skimage.data.chelsea()`` (needs ``pip install pyvista``);
-    - ``torus-cells``: the ramped torus and a coloured *cloud* as the style (:func:`cells_cloud`).
+    - ``torus-cells``: the ramped torus and a coloured *cloud* as the style (:func:`cells_cloud`);
+    - ``capsule-bricks``: a trimesh capsule with a colour ramp and a regular brick wall
+      (:func:`pointstyle.data.make_demo.bricks_image`): courses and mortar lines to keep.
 
     Args:
         names: which pairs.
@@ -201,7 +203,7 @@ def pairs(names: Sequence[str] = PAIR_NAMES, points: int = 8000, seed: int = 0) 
     import trimesh
 
     from .cloud import PointCloud
-    from .data.make_demo import demo_content, demo_style
+    from .data.make_demo import bricks_image, demo_content, demo_style
     from .io import image_to_cloud
 
     makers: dict[str, Callable[[], tuple[Any, Any]]] = {
@@ -214,6 +216,9 @@ def pairs(names: Sequence[str] = PAIR_NAMES, points: int = 8000, seed: int = 0) 
                                 image_to_cloud(skimage.data.chelsea())),
         "torus-cells": lambda: (smooth_colours(PointCloud.from_trimesh(trimesh.creation.torus(1.0, 0.45), points,
                                                                         seed=seed)), cells_cloud()),
+        "capsule-bricks": lambda: (smooth_colours(PointCloud.from_trimesh(trimesh.creation.capsule(1.5, 0.5), points,
+                                                                           seed=seed)),
+                                   image_to_cloud(bricks_image())),
     }
     unknown = [n for n in names if n not in makers]
     if unknown:

@@ -133,3 +133,15 @@ def test_a_worker_reports_its_own_peak_memory_not_its_parents():
     child = float(out.stdout.strip().splitlines()[-1])
     assert 0.01 < child < parent - 0.3, (child, parent)
     del big
+
+
+def test_bricks_image_has_courses_and_mortar():
+    from pointstyle.data.make_demo import bricks_image
+
+    img = bricks_image(256, brick=(48, 20), mortar=3).astype(float) / 255
+    mortar = np.array([0.84, 0.8, 0.72])
+    assert np.allclose(img[0, :], mortar, atol=0.01)  # a bed joint on the first rows
+    assert np.allclose(img[10, 0:3], mortar, atol=0.01)  # a head joint at the first course's start
+    assert np.allclose(img[30, 24:27], mortar, atol=0.01)  # the next course is offset by half a brick
+    brick = img[10, 10]
+    assert brick[0] > 0.4 and brick[0] > 2 * brick[2]  # red-brown

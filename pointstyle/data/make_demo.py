@@ -67,6 +67,33 @@ def demo_style(size: int = 256, seed: int = 0) -> np.ndarray:
     return np.round(img.clip(0, 1) * 255).astype(np.uint8)
 
 
+def bricks_image(size: int = 256, *, brick: tuple[int, int] = (48, 20), mortar: int = 3, seed: int = 0
+                 ) -> np.ndarray:
+    """A regular brick wall: courses of red-brown bricks (each its own shade, a little grain),
+    every other course offset by half a brick, light mortar lines between them.
+
+    Args:
+        size: image side, pixels.
+        brick: brick width and height in pixels, mortar included.
+        mortar: mortar line width, pixels.
+        seed: seed of the shades and grain.
+
+    Returns:
+        ``(size, size, 3)`` uint8 image.
+    """
+    rng = np.random.default_rng(seed)
+    bw, bh = brick
+    rows, cols = np.mgrid[0:size, 0:size]
+    course = rows // bh
+    shifted = cols + (course % 2) * (bw // 2)
+    index = course * (size // bw + 2) + shifted // bw
+    shades = np.array([0.62, 0.24, 0.17]) + rng.normal(0.0, 0.05, size=(int(index.max()) + 1, 1)) * [1.0, 0.6, 0.5]
+    img = shades[index] + rng.normal(0.0, 0.02, size=(size, size, 1))
+    is_mortar = (rows % bh < mortar) | (shifted % bw < mortar)
+    img[is_mortar] = [0.84, 0.8, 0.72]
+    return (np.clip(img, 0.0, 1.0) * 255).round().astype(np.uint8)
+
+
 def main() -> None:
     from PIL import Image
 
