@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import torch
 
+from ..determinism import det_mean, det_sum
 from .nn_search import (
     Lengths,
     _batched_idx,
@@ -69,13 +70,13 @@ def _directed_distances(
 def _point_reduce(d: torch.Tensor, lengths: torch.Tensor | None, reduction: str) -> torch.Tensor:
     """Reduce ``(B, N)`` per-point distances (padded = 0) to ``(B,)``."""
     if reduction == "sum":
-        return d.sum(dim=1)
+        return det_sum(d, dim=1)  # det_*: the same bytes at any thread count
     if reduction == "max":
         return d.amax(dim=1)  # distances are >= 0 and padding is 0, so padding never wins
     # mean
     if lengths is None:
-        return d.mean(dim=1)
-    return d.sum(dim=1) / lengths.to(device=d.device, dtype=d.dtype)
+        return det_mean(d, dim=1)
+    return det_sum(d, dim=1) / lengths.to(device=d.device, dtype=d.dtype)
 
 
 def _batch_reduce(v: torch.Tensor, batch_reduction: str, batched: bool) -> torch.Tensor:

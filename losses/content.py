@@ -5,6 +5,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from ..determinism import det_mean
+
 __all__ = ["content_loss", "ContentLoss"]
 
 
@@ -24,7 +26,7 @@ def content_loss(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
         raise ValueError(f"x and y must have the same shape, got {tuple(x.shape)} and {tuple(y.shape)}")
     if x.numel() == 0:
         raise ValueError("x is empty")
-    return ((x - y) ** 2).mean()
+    return det_mean((x - y) ** 2)  # the same bytes at any thread count
 
 
 class ContentLoss(nn.Module):

@@ -12,6 +12,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from ..determinism import det_gram, det_mean
+
 __all__ = ["gram_matrix", "gram_loss", "GramLoss"]
 
 
@@ -40,8 +42,10 @@ def gram_matrix(features: torch.Tensor, *, center: bool = False) -> torch.Tensor
     _check_features("features", features)
     f = features
     if center:
-        f = f - f.mean(dim=-2, keepdim=True)
-    return f.transpose(-1, -2) @ f / f.shape[-2]
+        f = f - det_mean(f, dim=-2).unsqueeze(-2)
+    # det_gram: F^T F summed over fixed blocks of rows, the same bytes at any thread count
+    # (a plain matmul lets MKL split the point dimension by thread)
+    return det_gram(f) / f.shape[-2]
 
 
 def gram_loss(x: torch.Tensor, y: torch.Tensor, *, center: bool = False) -> torch.Tensor:

@@ -19,6 +19,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from ..determinism import det_mean, det_sum
 from .nn_search import (
     Lengths,
     _NORMALIZE_EPS,
@@ -58,9 +59,9 @@ def _nnfm(
     mask = _valid_mask(xl, xn.shape[0], xn.shape[1], xn.device)
     d = _distances(xn, yn, idx, mask, metric="cosine", squared=False)[..., 0]  # (B, N)
     if xl is None:
-        per_cloud = d.mean(dim=1)
+        per_cloud = det_mean(d, dim=1)  # the same bytes at any thread count
     else:
-        per_cloud = d.sum(dim=1) / xl.to(device=d.device, dtype=d.dtype)
+        per_cloud = det_sum(d, dim=1) / xl.to(device=d.device, dtype=d.dtype)
     return per_cloud.mean() if batched else per_cloud[0]
 
 

@@ -30,6 +30,7 @@ import torch
 from torch import nn
 
 from ..cloud import PointCloud
+from ..determinism import det_silu, gather_rows
 from ..geometry import Neighbourhoods, build_neighbourhoods, parse_direction
 from .base import TapNetwork
 
@@ -53,7 +54,8 @@ def kernel_points(rings: int = 2, per_ring: int = 6, step: float = 0.8) -> torch
     return torch.tensor(pts, dtype=torch.float64)
 
 
-_ACTIVATIONS = {"relu": torch.relu, "silu": torch.nn.functional.silu}
+# det_silu: torch's silu, the same bytes at any thread count (pointstyle.determinism)
+_ACTIVATIONS = {"relu": torch.relu, "silu": det_silu}
 
 
 class TangentConv(nn.Module):
@@ -92,9 +94,10 @@ class TangentConv(nn.Module):
         a, b = self.levels
         idx = nbh.index[(a, b)]
         unit = nbh.spacing * 2 ** a
-        src = xyz[nbh.levels[a]]
-        dst = xyz[nbh.levels[b]]
-        off = (src[idx] - dst[:, None, :]) / unit  # (N_out, K, 3)
+        # gather_rows, not x[i]: its backward (when positions move) is the same bytes at any thread count
+        src = gather_rows(xyz, nbh.levels[a])
+        dst = gather_rows(xyz, nbh.levels[b])
+        off = (gather_rows(src, idx) - dst[:, None, :]) / unit  # (N_out, K, 3)
         frames = nbh.frames[nbh.levels[b]].to(xyz.dtype)
         uv = torch.einsum("nkd,ncd->nkc", off, frames[:, :2, :])  # (N_out, K, 2)
         kern = self.kernel.to(xyz.dtype)
@@ -112,7 +115,8 @@ class TangentConv(nn.Module):
             ``(N_out, C_out)`` pre-activation features at the output level's points.
         """
         idx = nbh.index[self.levels]
-        gathered = features[idx]  # (N_out, K, C)
+        # features[idx] would backpropagate with atomic adds: different bytes from run to run
+        gathered = gather_rows(features, idx)  # (N_out, K, C)
         sampled = torch.einsum("nkp,nkc->npc", weights, gathered)  # (N_out, P, C)
         return sampled.reshape(idx.shape[0], -1) @ self.weight + self.bias
 

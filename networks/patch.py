@@ -15,6 +15,7 @@ from typing import Any, Optional
 import torch
 
 from ..cloud import PointCloud
+from ..determinism import gather_rows
 from ..geometry import Neighbourhoods, build_neighbourhoods, parse_direction
 from .base import TapNetwork
 from .local import TangentConv
@@ -79,7 +80,7 @@ class PatchNet(TapNetwork):
         out = {}
         for name, st, w in zip(self.taps, self.stencils, weights):
             idx = nbh.index[st.levels]
-            sampled = torch.einsum("nkp,nkc->npc", w, f[idx])  # (N_out, P, 3)
+            sampled = torch.einsum("nkp,nkc->npc", w, gather_rows(f, idx))  # (N_out, P, 3)
             out[name] = sampled.reshape(idx.shape[0], -1)
             # next level's colours: a blurred sample at the centre of the kernel
             # (renormalised: the 0.1 padding of the hat weights shrinks it)

@@ -23,6 +23,7 @@ import torch
 from scipy.spatial import cKDTree
 from torch import nn
 
+from .determinism import det_mean, gather_rows
 from .geometry import grid_subsample
 
 __all__ = ["ColourField"]
@@ -82,7 +83,8 @@ class ColourField(nn.Module):
             if lv == 0:
                 out = out + p
             else:
-                out = out + (p[idx] * w[..., None]).sum(1)
+                # gather_rows, not p[idx]: the gradient is the same bytes at any thread count
+                out = out + (gather_rows(p, idx) * w[..., None]).sum(1)
         return out
 
     def forward(self) -> torch.Tensor:
@@ -92,4 +94,4 @@ class ColourField(nn.Module):
     @staticmethod
     def range_penalty(rgb: torch.Tensor) -> torch.Tensor:
         """Mean squared distance of the colours outside [0, 1] to that range."""
-        return (torch.relu(-rgb) ** 2 + torch.relu(rgb - 1) ** 2).sum(-1).mean()
+        return det_mean((torch.relu(-rgb) ** 2 + torch.relu(rgb - 1) ** 2).sum(-1))
