@@ -29,6 +29,7 @@ import torch
 from tqdm.auto import tqdm
 
 from .errors import ConfigError
+from .lbfgs import LBFGS
 
 __all__ = ["OptimResult", "minimise", "make_optimizer"]
 
@@ -73,11 +74,13 @@ def make_optimizer(params: Sequence[torch.Tensor], optimizer: str, lr: Optional[
 
     ``max_eval`` defaults to ``25 * lbfgs_iter``: torch's default (1.25 x
     ``max_iter``) leaves a one-iteration step no room for its line search.
+    The L-BFGS is :class:`pointstyle.lbfgs.LBFGS`: torch's, with dot products
+    that give the same bytes at any thread count.
     """
     if optimizer == "lbfgs":
-        return torch.optim.LBFGS(list(params), lr=1.0 if lr is None else lr, max_iter=lbfgs_iter,
-                                 max_eval=max_eval or 25 * lbfgs_iter, history_size=history_size,
-                                 line_search_fn="strong_wolfe", tolerance_grad=0.0, tolerance_change=0.0)
+        return LBFGS(list(params), lr=1.0 if lr is None else lr, max_iter=lbfgs_iter,
+                     max_eval=max_eval or 25 * lbfgs_iter, history_size=history_size,
+                     line_search_fn="strong_wolfe", tolerance_grad=0.0, tolerance_change=0.0)
     if optimizer == "adam":
         return torch.optim.Adam(list(params), lr=0.05 if lr is None else lr)
     raise ConfigError(f"optimizer must be 'lbfgs' or 'adam', got {optimizer!r}")

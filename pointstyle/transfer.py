@@ -30,6 +30,7 @@ from ._version import __version__
 from .cloud import PointCloud
 from .colour_field import ColourField
 from .config import LOSSES, StyleConfig, StyleResult
+from .determinism import det_mean, gather_rows
 from .errors import ConfigError, InputError
 from .optim import minimise
 from .prepare import is_flat, normalise_cloud, prepare_image_style, prepare_style, sampling_regularity
@@ -98,7 +99,7 @@ class _Corresponding(torch.nn.Module):
 
 
 def _rms_row_norm(features: torch.Tensor) -> float:
-    return float(torch.sqrt((features.double() ** 2).sum(-1).mean()))
+    return float(torch.sqrt(det_mean((features.double() ** 2).sum(-1))))
 
 
 def style_term(kind: str, style_features: torch.Tensor, cfg: StyleConfig, round_: int = 0,
@@ -120,7 +121,7 @@ def style_term(kind: str, style_features: torch.Tensor, cfg: StyleConfig, round_
 
     if kind == "gram":
         loss = GramLoss(style_features)
-        return _Normalised(loss, float((loss.target ** 2).mean()))
+        return _Normalised(loss, float(det_mean(loss.target ** 2)))
     if kind == "swd":
         seed = cfg.seed + 7919 * round_
         if cfg.optimizer == "adam" or n is None:
@@ -128,7 +129,8 @@ def style_term(kind: str, style_features: torch.Tensor, cfg: StyleConfig, round_
                                                         resample=cfg.optimizer == "adam")
         else:
             sw = SlicedWassersteinToSize(style_features, n, projections=cfg.projections, seed=seed)
-        return _Normalised(sw, float((style_features ** 2).mean()))
+        # det_mean: a plain .mean() of 32768+ numbers differs in the last bit between thread counts
+        return _Normalised(sw, float(det_mean(style_features ** 2)))
     if kind == "nnfm":
         return _Normalised(NNFMLoss(style_features), 1.0)
     if kind == "gram+swd":
@@ -137,7 +139,7 @@ def style_term(kind: str, style_features: torch.Tensor, cfg: StyleConfig, round_
         return _Normalised(_SetDistance(style_features, kind), _rms_row_norm(style_features))
     if kind == "sum":
         rows = len(style_features) if n is None else n
-        return _Normalised(_Corresponding(style_features, rows, cfg.seed), float((style_features ** 2).mean()))
+        return _Normalised(_Corresponding(style_features, rows, cfg.seed), float(det_mean(style_features ** 2)))
     raise ConfigError(f"style_loss must be one of {LOSSES}, got {kind!r}")
 
 
@@ -149,7 +151,7 @@ def bounded_offsets(raw: torch.Tensor, limit: float) -> torch.Tensor:
 
 
 def _neighbour_mean_sq(values: torch.Tensor, nbr: torch.Tensor) -> torch.Tensor:
-    return ((values[:, None, :] - values[nbr]) ** 2).sum(-1).mean()
+    return det_mean(((values[:, None, :] - gather_rows(values, nbr)) ** 2).sum(-1))
 
 
 def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig) -> StyleResult:
@@ -215,7 +217,7 @@ def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig) -> StyleR
     state = {"round": 0}
     style_terms, palette = make_terms(0)
     content_target = f_c[content_layer]
-    content_norm = float((content_target ** 2).mean().clamp_min(1e-12))
+    content_norm = float(det_mean(content_target ** 2).clamp_min(1e-12))
     content_set = (style_term(cfg.content_loss, content_target, cfg)  # chamfer / hausdorff to the content's set
                    if cfg.content_loss != "mse" and cfg.content_weight > 0 else None)
     tap_weights = cfg.tap_weights(layers)  # style_weight * layer weight * normalised loss, per tap
@@ -247,12 +249,12 @@ def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig) -> StyleR
             if content_set is not None:
                 out["content"] = cfg.content_weight * content_set(feats[content_layer])
             else:
-                out["content"] = cfg.content_weight * ((feats[content_layer] - content_target) ** 2).mean() / content_norm
+                out["content"] = cfg.content_weight * det_mean((feats[content_layer] - content_target) ** 2) / content_norm
         if cfg.smooth_weight > 0 and nbr is not None:
             out["smooth"] = cfg.smooth_weight * _neighbour_mean_sq(rgb, nbr)
         if raw_offsets is not None and nbr is not None:
             off = (xyz - c.xyz) / h
-            out["offset_smooth"] = cfg.offset_smooth_weight * ((off - off[nbr].mean(1)) ** 2).sum(-1).mean()
+            out["offset_smooth"] = cfg.offset_smooth_weight * det_mean(((off - gather_rows(off, nbr).mean(1)) ** 2).sum(-1))
         return out
 
     def refresh(step: int) -> bool:
