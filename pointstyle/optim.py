@@ -29,9 +29,8 @@ import torch
 from tqdm.auto import tqdm
 
 from .errors import ConfigError
-from .lbfgs import LBFGS
 
-__all__ = ["OptimResult", "minimise", "make_optimizer"]
+__all__ = ["OptimResult", "minimise", "make_optimizer", "LBFGS"]
 
 Objective = Callable[[], Union[torch.Tensor, Mapping[str, torch.Tensor]]]
 
@@ -67,6 +66,38 @@ def _total(value: Union[torch.Tensor, Mapping[str, torch.Tensor]]) -> torch.Tens
     return value
 
 
+class LBFGS(torch.optim.LBFGS):
+    """``torch.optim.LBFGS`` whose steps are the same bytes at any thread count.
+
+    Torch's L-BFGS reduces its flat vectors (one entry per free variable) with
+    ``dot`` and ``sum``; on the CPU those split by thread above about 8192
+    entries, so the same problem takes other steps at 1 and at 2 threads. The
+    vector algebra is cheap next to the objective, so this class runs the step
+    on one thread and gives the objective (the closure: forward and backward)
+    the caller's threads back while it is evaluated.
+    """
+
+    @torch.no_grad()
+    def step(self, closure):  # type: ignore[override]
+        threads = torch.get_num_threads()
+        if threads == 1:
+            return super().step(closure)
+
+        def threaded_closure():
+            torch.set_num_threads(threads)
+            try:
+                with torch.enable_grad():
+                    return closure()
+            finally:
+                torch.set_num_threads(1)
+
+        torch.set_num_threads(1)
+        try:
+            return super().step(threaded_closure)
+        finally:
+            torch.set_num_threads(threads)
+
+
 def make_optimizer(params: Sequence[torch.Tensor], optimizer: str, lr: Optional[float] = None, *,
                    lbfgs_iter: int = 1, max_eval: Optional[int] = None,
                    history_size: int = 20) -> torch.optim.Optimizer:
@@ -74,8 +105,8 @@ def make_optimizer(params: Sequence[torch.Tensor], optimizer: str, lr: Optional[
 
     ``max_eval`` defaults to ``25 * lbfgs_iter``: torch's default (1.25 x
     ``max_iter``) leaves a one-iteration step no room for its line search.
-    The L-BFGS is :class:`pointstyle.lbfgs.LBFGS`: torch's, with dot products
-    that give the same bytes at any thread count.
+    The L-BFGS is :class:`LBFGS`: torch's, whose own vector algebra runs on one
+    thread so that it gives the same bytes at any thread count.
     """
     if optimizer == "lbfgs":
         return LBFGS(list(params), lr=1.0 if lr is None else lr, max_iter=lbfgs_iter,

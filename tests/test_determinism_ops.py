@@ -1,4 +1,4 @@
-"""The ops of :mod:`pointstyle.determinism` and :class:`pointstyle.lbfgs.LBFGS`: each against
+"""The ops of :mod:`pointstyle.determinism` and :class:`pointstyle.optim.LBFGS`: each against
 torch's own (value and gradient, within round-off) and, in subprocesses, the same
 bytes at 1, 2 and 3 threads on sizes where torch's own op splits by thread."""
 
@@ -16,7 +16,7 @@ import torch.nn.functional as F
 
 import pointstyle
 from pointstyle.determinism import BLOCK, CHUNK, det_dot, det_gram, det_mean, det_silu, det_sum, gather_rows
-from pointstyle.lbfgs import LBFGS
+from pointstyle.optim import LBFGS
 
 ROOT = Path(pointstyle.__file__).resolve().parents[1]
 
@@ -149,7 +149,7 @@ import sys, hashlib
 import torch, torch.nn.functional as F
 torch.set_num_threads(int(sys.argv[1]))
 from pointstyle.determinism import det_sum, det_mean, det_dot, det_gram, det_silu, gather_rows
-from pointstyle.lbfgs import LBFGS
+from pointstyle.optim import LBFGS
 g = torch.Generator().manual_seed(0)
 out = {}
 def h(name, t):
