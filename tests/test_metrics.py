@@ -351,7 +351,8 @@ def test_evaluate_reports_consistent_values():
     result = reinhard(content, style)
     m = evaluate(content, style, result, anchors=300)
     assert set(m) == {"palette", "palette_content", "palette_ratio", "pattern", "pattern_content",
-                      "texture", "texture_content", "texture_ratio", "variogram_result", "variogram_style", "lags"}
+                      "texture", "texture_content", "texture_ratio", "structure", "structure_content",
+                      "structure_ratio", "structure_scales", "variogram_result", "variogram_style", "lags"}
     assert m["texture"] == pytest.approx(texture_distance(result, style, anchors=300))
     assert m["texture_ratio"] == pytest.approx(m["texture"] / m["texture_content"])
     assert m["palette"] == pytest.approx(palette_distance(result, style))

@@ -482,8 +482,24 @@ def evaluate(
         - ``"texture_content"``: the same for (content, style).
         - ``"texture_ratio"``: ``texture / texture_content`` (below 1: nearer the
           style's multi-scale local colour statistics than the content was).
+        - ``"structure"``: :func:`~pointstyle.metrics.structure.structure_distance`
+          (result, style): bidirectional nearest-neighbour distance of
+          rotation-normalised Lab patches at 1, 2 and 4 units, RMS Lab per cell.
+          The measure of structure that passes the calibration
+          (``benchmarks/bm_calibration.py``): ideal below blotchy, noise and
+          palette-only results on every shape and structured style.
+        - ``"structure_content"``: the same for (content, style).
+        - ``"structure_ratio"``: ``structure / structure_content`` (below 1:
+          nearer the style's patches than the content was).
+        - ``"structure_scales"``: ``structure`` per scale, a list.
         - ``"variogram_result"``, ``"variogram_style"``: lists of ``gamma`` per lag.
         - ``"lags"``: the lags, as a list.
+
+    Which decides what: ``palette`` / ``palette_ratio`` whether the colours
+    moved; ``structure`` / ``structure_ratio`` whether the style's structure
+    is there. ``pattern`` (the variogram) fails the calibration and
+    ``texture`` passes it only in part: both are kept for the benchmarks that
+    read them, neither decides alone.
     """
     content = chk.cloud("content", content)
     style = chk.cloud("style", style)
@@ -501,6 +517,14 @@ def evaluate(
     tex_kw = dict(lags=lag, result_unit=result_unit, style_unit=style_unit, anchors=min(anchors, 2000), seed=seed)
     texture = texture_distance(result, style, **tex_kw)
     texture_content = texture_distance(content, style, **tex_kw)
+    from .structure import patch_distance, patch_sets
+
+    st_kw = dict(anchors=min(anchors, 1000), seed=seed)
+    p_style = patch_sets(style, unit=style_unit, name="style", **st_kw)
+    st_scales = patch_distance(patch_sets(result, unit=result_unit, name="result", **st_kw), p_style)
+    structure = float(np.mean(st_scales))
+    structure_content = float(np.mean(patch_distance(patch_sets(content, unit=result_unit, name="content",
+                                                                **st_kw), p_style)))
     return {
         "palette": float(palette),
         "palette_content": float(palette_content),
@@ -510,6 +534,10 @@ def evaluate(
         "texture": texture,
         "texture_content": texture_content,
         "texture_ratio": texture / texture_content if texture_content > 0 else float("nan"),
+        "structure": structure,
+        "structure_content": structure_content,
+        "structure_ratio": structure / structure_content if structure_content > 0 else float("nan"),
+        "structure_scales": [float(v) for v in st_scales],
         "variogram_result": [float(v) for v in g_r],
         "variogram_style": [float(v) for v in g_s],
         "lags": [float(v) for v in lag],
