@@ -497,9 +497,9 @@ def evaluate(
 
     Which decides what: ``palette`` / ``palette_ratio`` whether the colours
     moved; ``structure`` / ``structure_ratio`` whether the style's structure
-    is there. ``pattern`` (the variogram) fails the calibration and
-    ``texture`` passes it only in part: both are kept for the benchmarks that
-    read them, neither decides alone.
+    is there. ``pattern`` (the variogram, colour-blind) and ``texture`` (which
+    on a photograph ranks a Reinhard recolour above the style laid on the
+    shape) are kept for the benchmarks that read them; neither decides alone.
     """
     content = chk.cloud("content", content)
     style = chk.cloud("style", style)

@@ -1,14 +1,16 @@
 """Structure: do the result's local colour patches look like the style's?
 
 The variogram (:func:`~pointstyle.metrics.colour.pattern_distance`) summarises
-a pattern in five numbers averaged over all directions, and the texture
-statistics (:func:`~pointstyle.metrics.colour.texture_distance`) in a mean and
-a spread per ball; neither sees *shape*: regular stripes and blobs of the same
-colours and size give nearly the same numbers (measured in
-``benchmarks/bm_calibration.py``). This module compares the patches
-themselves.
+a pattern in five numbers averaged over all directions, and is blind to
+colour; the texture statistics (:func:`~pointstyle.metrics.colour.texture_distance`)
+keep a mean and a spread per ball. Neither looks at *shape*. This module
+compares the patches themselves. (Measured in ``benchmarks/bm_calibration.py``:
+on its corpus the variogram and the texture statistics do rank the ideal above
+blotchy, noise and palette-only results for stripes, bricks and the demo
+stripes; the neighbour difference fails on the demo stripes; on the photograph the texture
+statistics put a Reinhard recolour above the ideal.)
 
-**Patches** (:func:`surface_patches`). Around each of a few thousand random
+**Patches** (:func:`surface_patches`). Around each of 1000 (by default) random
 anchors, the neighbours within reach are laid in the anchor's tangent plane by
 an approximate exponential map (each neighbour at its chord length from the
 anchor, in the direction of its projection on the plane, so a curved surface is
