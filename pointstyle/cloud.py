@@ -205,8 +205,21 @@ class PointCloud:
         return cls(x, nrm, c)
 
     @classmethod
-    def from_open3d(cls, pcd: Any, *, dtype: Optional[torch.dtype] = None) -> "PointCloud":
-        """From an ``open3d.geometry.PointCloud`` (normals estimated if absent)."""
+    def from_open3d(cls, pcd: Any, points: Optional[int] = None, *, seed: int = 0,
+                    dtype: Optional[torch.dtype] = None) -> "PointCloud":
+        """From an ``open3d.geometry.PointCloud`` (normals estimated if absent), or an
+        ``open3d.geometry.TriangleMesh``, sampled as :meth:`from_trimesh` samples a mesh
+        (``points`` samples, default 10000; vertex colours; for its texture use
+        :func:`pointstyle.io.as_cloud`, which reads it through the triangle UVs)."""
+        if type(pcd).__name__ == "TriangleMesh":
+            import trimesh
+
+            tm = trimesh.Trimesh(np.asarray(pcd.vertices), np.asarray(pcd.triangles), process=False)
+            if pcd.has_vertex_colors():
+                rgba = np.full((len(tm.vertices), 4), 255, dtype=np.uint8)
+                rgba[:, :3] = np.round(np.asarray(pcd.vertex_colors).clip(0, 1) * 255)
+                tm.visual.vertex_colors = rgba
+            return cls.from_trimesh(tm, points, seed=seed, dtype=dtype)
         xyz = np.asarray(pcd.points)
         normals = np.asarray(pcd.normals) if pcd.has_normals() else None
         rgb = np.asarray(pcd.colors) if pcd.has_colors() else None
@@ -241,7 +254,7 @@ class PointCloud:
         if not isinstance(geom, trimesh.Trimesh):
             raise InputTypeError(f"geom must be a trimesh.Trimesh or trimesh.PointCloud, got {type(geom).__name__}")
         if len(geom.faces) == 0:
-            raise InputError("mesh has no faces to sample")
+            raise InputError("mesh has no faces to sample (pass a trimesh.PointCloud for a cloud)")
         n = 10000 if points is None else int(points)
         if n < 1:
             raise InputError(f"points must be a positive integer, got {points}")

@@ -23,6 +23,7 @@ LOSSES: tuple[str, ...] = get_args(Loss)
 Optimizer = Literal["lbfgs", "adam"]
 Weights = Literal["random", "trained"]
 DType = Literal["float32", "float64"]
+MeshColours = Literal["vertex", "texture"]
 
 
 def _is_int(v: Any) -> bool:
@@ -104,6 +105,12 @@ class StyleConfig:
     """Weight of the offset smoothness term (offsets minus their neighbours' mean, in units of the spacing)."""
     offset_limit: float = 0.05
     """Largest offset length, as a fraction of the content's bounding-box diagonal (a tanh of the length)."""
+    mesh_samples: int = 10_000
+    """A mesh content is stylised on ``max(mesh_samples, V)`` surface samples (``V``: its vertices),
+    uniform in area, and the result carried back to the mesh (:mod:`pointstyle.mesh`)."""
+    mesh_colours: MeshColours = "vertex"
+    """What a mesh content's result holds: ``"vertex"`` colours (splatted from the samples), or a
+    ``"texture"`` baked through the mesh's UV map (a mesh without one is an error)."""
     max_style_points: int = 120_000
     """Style points kept after resampling; a larger style is cropped to a patch of this size."""
     seed: int = 0
@@ -146,6 +153,7 @@ class StyleConfig:
         choice("weights", (None,) + get_args(Weights))
         choice("style_loss", LOSSES)
         choice("dtype", get_args(DType))
+        choice("mesh_colours", get_args(MeshColours))
         if self.network_options is not None and not isinstance(self.network_options, dict):
             raise ConfigError(f"network_options must be a dict of architecture arguments, got "
                               f"{type(self.network_options).__name__}")
@@ -164,7 +172,7 @@ class StyleConfig:
                                     or not (self.lr > 0 and math.isfinite(self.lr))):
             raise ConfigError(f"lr must be a positive finite number or None, got {self.lr!r}")
         for name, least in (("lbfgs_iter", 1), ("projections", 1), ("resample_every", 0), ("patience", 1),
-                            ("max_style_points", 16), ("seed", 0), ("network_seed", 0)):
+                            ("max_style_points", 16), ("mesh_samples", 16), ("seed", 0), ("network_seed", 0)):
             v = getattr(self, name)
             if not _is_int(v) or v < least:
                 raise ConfigError(f"{name} must be an integer >= {least}, got {v!r}")
@@ -225,6 +233,13 @@ class StyleResult:
         losses: final value of each loss term.
         info: sizes, spacing, network description, versions.
         method: the registered method that made it.
+        mesh: for a mesh content, the stylised mesh with the content's faces and vertex order,
+            of the kind passed in (``trimesh.Trimesh`` for a trimesh mesh or a path,
+            ``open3d.geometry.TriangleMesh`` for an open3d one, a
+            :class:`~pointstyle.mesh.Mesh` for a Mesh); ``cloud`` is then the surface samples the
+            optimisation ran on. ``None`` for a cloud content.
+        vertex_offsets: ``(V, 3)`` displacement of a mesh content's vertices (its coordinates) when
+            ``offsets=True``, after the flip / self-intersection back-off; else ``None``.
     """
 
     cloud: PointCloud
@@ -236,6 +251,8 @@ class StyleResult:
     losses: dict[str, float] = field(default_factory=dict)
     info: dict[str, Any] = field(default_factory=dict)
     method: str = "pointstyle"
+    mesh: Any = None
+    vertex_offsets: Any = None
 
     @property
     def steps(self) -> int:
@@ -243,7 +260,7 @@ class StyleResult:
         return len(self.history)
 
     def summary(self) -> dict[str, Any]:
-        """Everything but the cloud, JSON-ready (written beside a result)."""
+        """Everything but the cloud and mesh, JSON-ready (written beside a result)."""
         cfg = self.config.to_dict() if hasattr(self.config, "to_dict") else (
             asdict(self.config) if dataclasses.is_dataclass(self.config) else self.config)
         return {"method": self.method, "steps": self.steps, "seconds": self.seconds,

@@ -4,7 +4,11 @@
 meshes (obj / off / stl / glb / gltf, and ply files with faces) through trimesh,
 sampled to ``points``, and images (png / jpg / jpeg / bmp / tif) as a flat
 coloured cloud: one point per pixel on the z = 0 plane, normal +z, x to the
-right, y up. ``save`` writes PLY (or PCD) with normals and colours atomically.
+right, y up. ``save`` writes a cloud as PLY (or PCD) with normals and colours,
+and a mesh as PLY, OBJ (+ MTL and PNG texture), GLB, GLTF or OFF with its
+colours, atomically. :func:`load_mesh` reads a mesh keeping its faces and
+vertex order; :func:`as_cloud` and :func:`as_mesh` turn the objects users hold
+(arrays, tensors, open3d and trimesh clouds and meshes) into pointstyle's.
 
 What is read, exactly:
 
@@ -54,13 +58,15 @@ from .errors import (FileFormatError, InputError, InputFileNotFoundError, InputT
                      OutputError, PointstyleError)
 from .files import write_with
 
-__all__ = ["load", "save", "image_to_cloud", "as_cloud", "CLOUD_EXTS", "MESH_EXTS", "IMAGE_EXTS", "SAVE_EXTS",
-           "MAX_IMAGE_PIXELS"]
+__all__ = ["load", "load_mesh", "save", "image_to_cloud", "as_cloud", "as_mesh", "is_mesh_input", "array_to_cloud",
+           "CLOUD_EXTS", "MESH_EXTS", "IMAGE_EXTS", "SAVE_EXTS", "MESH_SAVE_EXTS", "MAX_IMAGE_PIXELS"]
 
 CLOUD_EXTS = (".pcd", ".xyz", ".xyzn", ".xyzrgb", ".pts")
 MESH_EXTS = (".obj", ".off", ".stl", ".glb", ".gltf")
 IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 SAVE_EXTS = (".ply", ".pcd")
+#: what :func:`save` writes a mesh to (with its colours, through trimesh; OFF as COFF)
+MESH_SAVE_EXTS = (".ply", ".obj", ".glb", ".gltf", ".off")
 
 #: Images with more pixels than this are area-averaged down to it by :func:`load` and
 #: :func:`image_to_cloud` (2**20 = 1024 x 1024; see the module docstring for why).
@@ -433,56 +439,301 @@ def _load_mesh(p: Path, points: Optional[int], seed: int) -> PointCloud:
     return PointCloud.from_trimesh(geom, points, seed=seed)
 
 
+# ---------------------------------------------------------------------------- meshes, kept as meshes
+def load_mesh(path: PathLike) -> Any:
+    """Read a mesh file as a ``trimesh.Trimesh`` with its faces and vertex order (``process=False``:
+    nothing merged, nothing dropped) and its colours: vertex or face colours, a texture through
+    its UV map, and COFF vertex colours (which trimesh's OFF reader skips).
+
+    Raises:
+        InputFileNotFoundError, FileFormatError: as :func:`load`; also a file with no triangles.
+        NonFiniteError: NaN or infinite vertex coordinates.
+    """
+    import trimesh
+
+    p = Path(path)
+    if not p.exists():
+        raise InputFileNotFoundError(f"{p}: no such file")
+    if p.is_dir():
+        raise FileFormatError(f"{p}: is a directory, expected a file")
+    ext = p.suffix.lower()
+    if ext not in MESH_EXTS + (".ply",):
+        raise FileFormatError(f"{p}: unknown mesh extension {ext!r}; expected one of "
+                              f"{', '.join(MESH_EXTS + ('.ply',))}")
+    if p.stat().st_size == 0:
+        raise FileFormatError(f"{p}: the file is empty (0 bytes)")
+    if ext == ".ply":
+        _ply_header(p)  # a clear error for a file that is not PLY
+    try:
+        geom = trimesh.load(str(p), force="mesh", process=False)
+    except Exception as exc:  # trimesh raises many kinds on malformed files
+        raise FileFormatError(f"{p}: cannot read mesh ({type(exc).__name__}: {exc})") from exc
+    if not isinstance(geom, trimesh.Trimesh) or len(geom.faces) == 0:
+        raise FileFormatError(f"{p}: no triangles could be read (a mesh file needs faces)")
+    if not np.isfinite(np.asarray(geom.vertices)).all():
+        raise NonFiniteError(f"{p}: the mesh has NaN or infinite vertex coordinates")
+    if ext == ".off":
+        rgb = _coff_colours(p, len(geom.vertices))
+        if rgb is not None:
+            geom.visual.vertex_colors = rgb
+    return geom
+
+
+def _coff_colours(p: Path, n: int) -> Optional[np.ndarray]:
+    """The ``(n, 4)`` uint8 vertex colours of a COFF file (``None`` for a plain OFF)."""
+    lines = [ln.split("#")[0].strip() for ln in p.read_text(errors="replace").splitlines()]
+    lines = [ln for ln in lines if ln]
+    if not lines or not lines[0].upper().startswith("COFF"):
+        return None
+    rows = lines[2:2 + n] if lines[0].upper() == "COFF" else None
+    if rows is None or len(rows) < n:
+        return None
+    try:
+        table = np.array([r.split()[3:7] for r in rows], dtype=np.float64)
+    except ValueError:
+        raise FileFormatError(f"{p}: malformed COFF vertex colours") from None
+    if table.ndim != 2 or table.shape[1] < 3:
+        return None
+    if table.shape[1] == 3:
+        table = np.concatenate([table, np.full((n, 1), 255.0 if table.max() > 1 else 1.0)], 1)
+    if table.max() <= 1.0 and not np.array_equal(table, np.round(table)):
+        table = table * 255.0
+    return np.clip(np.round(table), 0, 255).astype(np.uint8)
+
+
+def is_mesh_input(obj: Any) -> bool:
+    """Whether ``obj`` is a mesh: a ``trimesh.Trimesh``, an open3d ``TriangleMesh``, a
+    :class:`~pointstyle.mesh.Mesh`, or the path of a mesh file (obj / off / stl / glb / gltf, or a
+    PLY whose header declares faces)."""
+    from . import mesh as mesh_
+
+    if mesh_.is_mesh(obj):
+        return True
+    if isinstance(obj, (str, os.PathLike)):
+        p = Path(obj)
+        ext = p.suffix.lower()
+        if not p.is_file():
+            return False
+        if ext in MESH_EXTS:
+            return True
+        if ext == ".ply":
+            try:
+                return _ply_has_faces(p)
+            except InputError:
+                return False  # load says what is wrong with it
+    return False
+
+
+def as_mesh(obj: Any, name: str = "mesh") -> Any:
+    """A checked :class:`~pointstyle.mesh.Mesh` from a mesh object or a mesh file
+    (:func:`load_mesh`); ``kind`` says what to give back (a path gives a trimesh).
+    Errors name ``name``."""
+    from . import mesh as mesh_
+
+    if isinstance(obj, (str, os.PathLike)):
+        try:
+            m = mesh_.Mesh.from_trimesh(load_mesh(obj), kind="trimesh")
+        except PointstyleError as exc:
+            raise type(exc)(f"{name}: {exc}") from exc
+        return m.check(f"{name} ({obj})")
+    return mesh_.as_mesh(obj, name)
+
+
 # ---------------------------------------------------------------------------- save
-def save(cloud: PointCloud, path: PathLike, *, force: bool = False) -> Path:
-    """Write a cloud with normals and 8-bit colours, atomically.
+def save(obj: Any, path: PathLike, *, force: bool = False) -> Path:
+    """Write a cloud, or a mesh with its faces and colours, atomically.
 
     Everything is checked before anything is written (extension, folder,
     writability, an existing file), then the data go to a temporary file in the
     same folder, which is renamed, so a failure never leaves a partial file and
     an existing file is kept unless ``force`` (a folder is never replaced).
-    Coordinates are written in double precision.
+
+    - A :class:`PointCloud`: ``.ply`` (binary, double-precision coordinates,
+      normals, 8-bit colours) or ``.pcd`` (open3d).
+    - A mesh (``trimesh.Trimesh``, open3d ``TriangleMesh``, :class:`~pointstyle.mesh.Mesh`,
+      or a :class:`~pointstyle.StyleResult`'s ``mesh``): ``.ply`` (binary, vertex
+      colours), ``.obj`` (vertex colours as ``v x y z r g b``; a textured mesh
+      writes ``NAME.mtl`` and ``NAME.png`` beside it, each atomically, the OBJ
+      last), ``.glb`` / ``.gltf`` (vertex colours as ``COLOR_0``, or the texture;
+      a .gltf embeds its buffers) or ``.off`` (COFF: ``x y z r g b a`` rows),
+      through trimesh. Faces and vertex order are kept.
 
     Args:
-        cloud: the cloud.
-        path: ``.ply`` (binary) or ``.pcd``.
-        force: overwrite an existing file.
+        obj: the cloud or mesh.
+        path: the file; its extension picks the format.
+        force: overwrite existing files.
 
     Returns:
         The path written.
 
     Raises:
         OutputExistsError: ``path`` exists and ``force`` is false (a ``FileExistsError``).
-        OutputError: unsupported extension, ``path`` is a folder, its folder is
-            missing (:class:`~pointstyle.errors.OutputFolderNotFoundError`), not
-            a folder or not writable, or the writer failed (an ``OSError``).
-        InputTypeError: ``cloud`` is not a PointCloud (a ``TypeError``).
+        OutputFormatError: the extension is not one this kind of object can be written to
+            (a cloud has no faces for .obj / .glb / .gltf / .off).
+        OutputError: ``path`` is a folder, its folder is missing
+            (:class:`~pointstyle.errors.OutputFolderNotFoundError`), not a folder
+            or not writable, or the writer failed (an ``OSError``).
+        InputTypeError: ``obj`` is neither a PointCloud nor a mesh (a ``TypeError``).
     """
-    import open3d as o3d
+    from . import mesh as mesh_
 
-    if not isinstance(cloud, PointCloud):
-        raise InputTypeError(f"cloud must be a PointCloud, got {type(cloud).__name__}")
     p = Path(path)
+    if isinstance(obj, PointCloud):
+        import open3d as o3d
 
-    def write(tmp: Path) -> None:
-        ok = o3d.io.write_point_cloud(str(tmp), cloud.to_open3d(), write_ascii=False, print_progress=False)
-        if not ok:
-            raise OutputError(f"{p}: open3d could not write the file")
+        def write(tmp: Path) -> None:
+            ok = o3d.io.write_point_cloud(str(tmp), obj.to_open3d(), write_ascii=False, print_progress=False)
+            if not ok:
+                raise OutputError(f"{p}: open3d could not write the file")
 
-    return write_with(write, p, force=force, exts=SAVE_EXTS, what="path")
+        return write_with(write, p, force=force, exts=SAVE_EXTS, what="path")
+    if not mesh_.is_mesh(obj):
+        raise InputTypeError(f"cloud must be a PointCloud or a mesh (trimesh.Trimesh, open3d TriangleMesh, "
+                             f"pointstyle Mesh), got {type(obj).__name__}")
+    m = mesh_.as_mesh(obj, "mesh")
+    return _save_mesh(m, p, force)
 
 
-def as_cloud(obj: Union[PointCloud, PathLike, np.ndarray, torch.Tensor], name: str, points: Optional[int] = None
-             ) -> PointCloud:
-    """A PointCloud from a cloud, a file path, or an ``(H, W, 3)`` image array.
+def _save_mesh(m: Any, p: Path, force: bool) -> Path:
+    import trimesh
+
+    from .files import check_output
+
+    ext = p.suffix.lower()
+    check_output(p, force=force, exts=MESH_SAVE_EXTS, what="path")
+    tm = m.to_trimesh()
+    if ext == ".off":
+        return write_with(lambda tmp: tmp.write_text(_coff_text(m)), p, force=force, exts=MESH_SAVE_EXTS,
+                          what="path")
+    if ext == ".obj":
+        textured = isinstance(tm.visual, trimesh.visual.texture.TextureVisuals)
+        if textured:
+            text, files = trimesh.exchange.obj.export_obj(tm, include_texture=True, include_normals=False,
+                                                          return_texture=True, mtl_name=f"{p.stem}.mtl")
+            mtl = files.pop(f"{p.stem}.mtl").decode()
+            extra: dict[str, bytes] = {}
+            for k, (fname, data) in enumerate(sorted(files.items())):  # images, named after the OBJ
+                new = f"{p.stem}{'' if k == 0 else f'_{k}'}{Path(fname).suffix.lower()}"
+                mtl = mtl.replace(fname, new)
+                extra[new] = data
+            extra = {f"{p.stem}.mtl": mtl.encode(), **extra}
+            for fname in extra:  # all checked before any is written
+                check_output(p.parent / fname, force=force, what="path")
+            for fname, data in extra.items():
+                write_with(lambda tmp, d=data: tmp.write_bytes(d), p.parent / fname, force=force, what="path")
+        else:
+            text = trimesh.exchange.obj.export_obj(tm, include_texture=False, include_normals=False)
+        return write_with(lambda tmp: tmp.write_text(text), p, force=force, exts=MESH_SAVE_EXTS, what="path")
+    if ext == ".gltf":
+        data = trimesh.exchange.gltf.export_gltf(trimesh.Scene(tm), embed_buffers=True)["model.gltf"]
+        return write_with(lambda tmp: tmp.write_bytes(data), p, force=force, exts=MESH_SAVE_EXTS, what="path")
+    file_type = ext[1:]
+    data = tm.export(file_type=file_type)
+    payload = data if isinstance(data, bytes) else data.encode()
+    return write_with(lambda tmp: tmp.write_bytes(payload), p, force=force, exts=MESH_SAVE_EXTS, what="path")
+
+
+def _coff_text(m: Any) -> str:
+    rgb = m.vertex_rgb
+    if rgb is None:
+        rgb = m.colours_at(*_vertex_corners(m)) if (m.texture is not None or m.face_rgb is not None) else None
+    rows = [f"{x:.17g} {y:.17g} {z:.17g}" for x, y, z in m.vertices]
+    if rgb is not None:
+        c = np.round(np.asarray(rgb).clip(0, 1) * 255).astype(int)
+        rows = [f"{r} {cr} {cg} {cb} 255" for r, (cr, cg, cb) in zip(rows, c)]
+    head = ["COFF" if rgb is not None else "OFF", f"{len(m.vertices)} {len(m.faces)} 0"]
+    faces = [f"3 {a} {b} {c}" for a, b, c in m.faces]
+    return "\n".join(head + rows + faces) + "\n"
+
+
+def _vertex_corners(m: Any) -> tuple[np.ndarray, np.ndarray]:
+    """A face and barycentric coordinates for each vertex (its first corner), to read a colour there."""
+    face = np.zeros(len(m.vertices), dtype=np.int64)
+    bary = np.zeros((len(m.vertices), 3))
+    for k in (2, 1, 0):  # the first corner found wins
+        face[m.faces[:, k]] = np.arange(len(m.faces))
+    for k in range(3):
+        hit = m.faces[face, k] == np.arange(len(m.vertices))
+        bary[hit & (bary.sum(1) == 0), k] = 1.0
+    return face, bary
+
+
+# ---------------------------------------------------------------------------- objects users hold
+def array_to_cloud(arr: Any, name: str = "cloud") -> PointCloud:
+    """A cloud from an ``(N, 3)``, ``(N, 6)`` or ``(N, 9)`` numpy array or torch tensor.
+
+    Columns: ``x y z``, then ``r g b`` (0-1, or 0-255 scaled with a warning), then
+    ``nx ny nz``. Missing normals are estimated, missing colours mid grey. Float64
+    input stays float64 where float32 would move the points (:func:`~pointstyle.cloud.precise_dtype`).
+
+    Raises:
+        InputError: another shape (the message names ``name`` and the shape).
+        NonFiniteError: NaN or infinite values (naming ``name``).
+    """
+    t = arr.detach().cpu() if isinstance(arr, torch.Tensor) else arr
+    try:
+        a = np.asarray(t)
+    except Exception as exc:  # pragma: no cover - numpy raises many kinds
+        raise InputTypeError(f"{name} must be an (N, 3/6/9) array, got {type(arr).__name__}") from exc
+    if a.dtype == object or not (np.issubdtype(a.dtype, np.number) or a.dtype == bool):
+        raise InputTypeError(f"{name} must be a numeric (N, 3/6/9) array, got dtype {a.dtype}")
+    if a.ndim != 2 or a.shape[1] not in (3, 6, 9) or a.shape[0] == 0:
+        raise InputError(f"{name} must be an (N, 3), (N, 6) or (N, 9) array (columns x y z, then r g b, then "
+                         f"nx ny nz), got shape {a.shape}")
+    if not np.isfinite(a).all():
+        raise NonFiniteError(f"{name}: {int((~np.isfinite(a)).any(1).sum())} row(s) hold NaN or infinite values")
+    if not np.issubdtype(a.dtype, np.floating):
+        a = a.astype(np.float64)
+    xyz = a[:, :3]
+    rgb = a[:, 3:6] if a.shape[1] >= 6 else None
+    normals = a[:, 6:9] if a.shape[1] == 9 else None
+    dtype = precise_dtype(xyz) if a.dtype == np.float64 else torch.float32
+    try:
+        return PointCloud.create(xyz, normals, rgb, dtype=dtype)
+    except InputError as exc:
+        raise type(exc)(f"{name}: {exc}") from exc
+
+
+def as_cloud(obj: Any, name: str, points: Optional[int] = None, *, seed: int = 0) -> PointCloud:
+    """A PointCloud from whatever the user holds.
+
+    Takes a :class:`PointCloud`; a file path (:func:`load`); an ``(N, 3/6/9)``
+    numpy array or torch tensor (:func:`array_to_cloud`: xyz, rgb, normals); an
+    ``(H, W, 3)`` / ``(H, W, 4)`` image array; an ``open3d.geometry.PointCloud``;
+    a ``trimesh.PointCloud``; or a mesh (``trimesh.Trimesh``, open3d
+    ``TriangleMesh``, :class:`~pointstyle.mesh.Mesh`), sampled uniformly over its
+    area (``points`` samples, default 10 000, ``seed``) with its texture, vertex or
+    face colours.
 
     Raises :class:`~pointstyle.errors.InputTypeError` for anything else and
-    :class:`~pointstyle.errors.InputError` (naming ``name``) when all points coincide.
+    :class:`~pointstyle.errors.InputError` (naming ``name``) when the object is not
+    usable (wrong shape, NaN, a mesh without faces, all points coincide).
     """
+    from . import mesh as mesh_
+
     if isinstance(obj, PointCloud):
         cloud = obj
     elif isinstance(obj, (str, os.PathLike)):
         cloud = load(obj, points)
+    elif mesh_.is_mesh(obj):
+        m = mesh_.as_mesh(obj, name)
+        cloud = m.sample(10000 if points is None else int(points), seed=seed).cloud
+    elif mesh_._is_open3d(obj, "PointCloud"):
+        if len(obj.points) == 0:
+            raise InputError(f"{name}: the open3d PointCloud has no points")
+        try:
+            cloud = PointCloud.from_open3d(obj)
+        except InputError as exc:
+            raise type(exc)(f"{name}: {exc}") from exc
+    elif type(obj).__name__ == "PointCloud" and type(obj).__module__.startswith("trimesh"):
+        if len(obj.vertices) == 0:
+            raise InputError(f"{name}: the trimesh PointCloud has no points")
+        try:
+            cloud = PointCloud.from_trimesh(obj)
+        except InputError as exc:
+            raise type(exc)(f"{name}: {exc}") from exc
+    elif isinstance(obj, (np.ndarray, torch.Tensor)) and getattr(obj, "ndim", 0) == 2:
+        cloud = array_to_cloud(obj, name)
     else:
         try:
             arr = np.asarray(obj.detach().cpu() if isinstance(obj, torch.Tensor) else obj)
@@ -493,8 +744,12 @@ def as_cloud(obj: Union[PointCloud, PathLike, np.ndarray, torch.Tensor], name: s
                 cloud = image_to_cloud(arr, points=points)
             except InputError as exc:
                 raise type(exc)(f"{name}: {exc}") from exc
+        elif arr is not None and arr.ndim == 2 and arr.dtype != object:
+            cloud = array_to_cloud(arr, name)
         else:
-            raise InputTypeError(f"{name} must be a PointCloud, a file path or an (H, W, 3) image array, got "
-                                 f"{type(obj).__name__} of shape {getattr(arr, 'shape', '?')}")
+            raise InputTypeError(f"{name} must be a PointCloud, a file path, an (N, 3/6/9) array or tensor (xyz, rgb, "
+                                 f"normals), an (H, W, 3) image array, an open3d or trimesh cloud or mesh; got "
+                                 f"{type(obj).__name__}" + (f" of shape {arr.shape}" if arr is not None and
+                                                            arr.dtype != object else ""))
     _check_extent(cloud, name)
     return cloud

@@ -96,12 +96,12 @@ def describe() -> str:
 
 # ----------------------------------------------------------------------------- the methods
 def _run_pointstyle(content: PointCloud, style: PointCloud, config: Optional[StyleConfig] = None,
-                    **fields: Any) -> StyleResult:
+                    surface: Any = None, **fields: Any) -> StyleResult:
     if config is None:
         config = StyleConfig(**fields)
     elif fields:
         config = config.replace(**fields)
-    return transfer(content, style, config)
+    return transfer(content, style, config, surface=surface)
 
 
 def _run_reinhard(content: PointCloud, style: PointCloud, **_: Any) -> StyleResult:

@@ -13,7 +13,7 @@ from typing import Any, Optional
 from . import geometry, methods
 from .config import StyleConfig, StyleResult
 from .errors import ConfigError, InputError, UnknownSettingError
-from .io import as_cloud
+from .io import as_cloud, as_mesh, is_mesh_input
 from .prepare import normalise_cloud, prepare_style, sampling_regularity
 
 __all__ = ["stylize", "evaluate_result"]
@@ -31,9 +31,15 @@ def stylize(
     """Give ``content`` the colours (and with offsets, the relief) of ``style``.
 
     Args:
-        content: the cloud to stylise: a :class:`~pointstyle.PointCloud` or a path
-            to a cloud or mesh.
-        style: a coloured cloud, a mesh or image path, or an ``(H, W, 3)`` image.
+        content: what to stylise: a :class:`~pointstyle.PointCloud`, a file path, an
+            ``(N, 3/6/9)`` numpy array or torch tensor (columns xyz, then rgb, then
+            normals), an open3d or trimesh ``PointCloud``, or a **mesh**: a
+            ``trimesh.Trimesh``, an ``open3d.geometry.TriangleMesh``, a
+            :class:`~pointstyle.mesh.Mesh` or a mesh file (obj / off / stl / glb /
+            gltf, a PLY with faces). A mesh is stylised on ``max(mesh_samples, V)``
+            surface samples and comes back as ``result.mesh`` (see
+            :mod:`pointstyle.mesh`).
+        style: any of those (a mesh is sampled), an image path, or an ``(H, W, 3)`` image.
         config: pointstyle's settings; keyword ``settings`` replace its fields
             (``stylize(c, s, steps=10)``). For a baseline, its ``steps``, ``seed``
             and ``progress`` are used.
@@ -49,7 +55,12 @@ def stylize(
     Returns:
         A :class:`StyleResult`; ``result.cloud`` has every content point in order,
         at the content's positions (moved by the offsets when ``offsets=True``)
-        with the new colours.
+        with the new colours. For a mesh content, ``result.cloud`` is the surface
+        samples and ``result.mesh`` the mesh, with the input's faces and vertex
+        order, its colours carried back to the vertices (or baked into a texture,
+        ``mesh_colours="texture"``), of the kind passed in (trimesh in, trimesh
+        out; open3d in, open3d out; a path gives a trimesh). A baseline that moves
+        points (``mazeika``) changes only the mesh's colours.
 
     Raises:
         ConfigError: an unknown method, setting or value (the message names it).
@@ -65,8 +76,14 @@ def stylize(
             raise UnknownSettingError(f"unknown setting(s) {unknown} for method 'pointstyle': see StyleConfig's "
                                       "fields (a baseline's own options go with its method=)")
         cfg = (config.replace(**settings) if settings else config) if config is not None else StyleConfig(**settings)
+        if is_mesh_input(content):
+            style_cloud = as_cloud(style, "style")
+            return _stylize_mesh(content, lambda c, surface: m.run(c, style_cloud, cfg, surface=surface),
+                                 cfg.mesh_samples, cfg.mesh_colours, cfg.seed)
         return m.run(as_cloud(content, "content"), as_cloud(style, "style"), cfg)
     kw = {**(method_options or {}), **settings}
+    mesh_kw = {name: kw.pop(name, getattr(config if config is not None else StyleConfig, name))
+               for name in ("mesh_samples", "mesh_colours")}
     if config is not None:
         for name in methods.COMMON_SETTINGS:
             if name in m.settings:
@@ -78,7 +95,75 @@ def stylize(
                                   f"method_options); got {unknown}")
     if not m.iterative:
         kw = {}
+    if is_mesh_input(content):
+        StyleConfig(**mesh_kw)  # checks them
+        style_cloud = as_cloud(style, "style")
+        return _stylize_mesh(content, lambda c, surface: m.run(c, style_cloud, **kw), mesh_kw["mesh_samples"],
+                             mesh_kw["mesh_colours"], int(kw.get("seed", 0)))
     return m.run(as_cloud(content, "content"), as_cloud(style, "style"), **kw)
+
+
+def _stylize_mesh(content: Any, run: Any, mesh_samples: int, mesh_colours: str, seed: int) -> StyleResult:
+    """Sample a mesh content, run the method on the samples, carry the result back to the mesh."""
+    import numpy as np
+    import torch
+
+    from . import mesh as mesh_
+    from .cloud import PointCloud
+
+    mesh = as_mesh(content, "content")
+    if mesh_colours == "texture" and mesh.corner_uv is None:
+        raise InputError("content: mesh_colours='texture' needs a mesh with a UV map; this one has none "
+                         "(use the default mesh_colours='vertex')")
+    n = mesh_.sample_count(mesh, mesh_samples)
+    samples = mesh.sample(n, seed=seed)
+    result = run(samples.cloud, samples)
+    v0, faces = mesh.vertices, mesh.faces
+    v1 = v0
+    info: dict[str, Any] = {"kind": mesh.kind, "vertices": len(v0), "faces": len(faces), "samples": n,
+                            "sample_rule": f"max(mesh_samples={mesh_samples}, vertices={len(v0)}), uniform in area, "
+                                           f"seed {seed}",
+                            "colours": mesh_colours}
+    offsets = result.vertex_offsets
+    if offsets is not None:  # back off until no face flips and no self-intersection is added
+        pairs0 = mesh_.self_intersection_pairs(v0, faces)
+        scale = 1.0
+        for _ in range(11):
+            v1 = v0 + scale * offsets
+            pairs1 = mesh_.self_intersection_pairs(v1, faces)
+            flips, added = mesh_.flipped_faces(v0, v1, faces), len(pairs1 - pairs0)
+            if flips == 0 and added == 0:
+                break
+            scale /= 2
+        else:
+            scale, v1 = 0.0, v0
+            flips, added, pairs1 = 0, 0, pairs0
+        if scale != 1.0:
+            moved = samples.matrix() @ (scale * offsets)
+            xyz = (samples.cloud.xyz.double() + torch.from_numpy(moved)).to(result.cloud.xyz.dtype)
+            normals = torch.from_numpy(mesh_._face_normals(v1, faces)[samples.face]).to(xyz.dtype)
+            result.cloud = PointCloud(xyz, normals, result.cloud.rgb.to(xyz.dtype))
+        result.vertex_offsets = scale * offsets
+        length = np.linalg.norm(result.vertex_offsets, axis=1)
+        diag = float(np.linalg.norm(v0.max(0) - v0.min(0)))
+        info.update({"offset_scale": scale, "flipped_faces": {"before": 0, "after": flips},
+                     "self_intersections": {"before": len(pairs0), "after": len(pairs1), "added": added},
+                     "watertight": {"before": mesh_.is_watertight(v0, faces), "after": mesh_.is_watertight(v1, faces)},
+                     "offset_max_over_diagonal": float(length.max()) / diag,
+                     "offset_mean_over_diagonal": float(length.mean()) / diag,
+                     "laplacian_energy_over_diagonal_sq": mesh_.laplacian_energy(v0, faces, result.vertex_offsets)
+                     / diag ** 2})
+    rgb = result.cloud.rgb
+    if mesh_colours == "texture":
+        out = mesh.with_(vertices=v1, texture=samples.bake(rgb, xyz=samples.cloud.xyz.double().numpy()),
+                         vertex_rgb=None, face_rgb=None)
+        info["texture"] = list(out.texture.shape[:2])
+    else:
+        out = mesh.with_(vertices=v1, vertex_rgb=samples.carry_back(rgb), face_rgb=None, texture=None,
+                         corner_uv=None)
+    result.mesh = out.to_kind(mesh.kind)
+    result.info["mesh"] = info
+    return result
 
 
 def evaluate_result(content: Any, style: Any, result: Any, config: Optional[StyleConfig] = None) -> dict[str, Any]:
@@ -94,12 +179,17 @@ def evaluate_result(content: Any, style: Any, result: Any, config: Optional[Styl
     from . import metrics
     from .cloud import PointCloud
 
-    cfg = config if isinstance(config, StyleConfig) else StyleConfig()
-    c, _, _ = normalise_cloud(as_cloud(content, "content"), torch.float64)
+    cfg = config if isinstance(config, StyleConfig) else (
+        result.config if isinstance(result, StyleResult) and isinstance(result.config, StyleConfig) else StyleConfig())
+    result_cloud = result.cloud if isinstance(result, StyleResult) else as_cloud(result, "result")
+    if is_mesh_input(content):  # the samples stylize ran on: same count, same seed
+        content_cloud = as_mesh(content, "content").sample(len(result_cloud), seed=cfg.seed).cloud
+    else:
+        content_cloud = as_cloud(content, "content")
+    c, _, _ = normalise_cloud(content_cloud, torch.float64)
     h = geometry.point_spacing(c.xyz)
     s = prepare_style(as_cloud(style, "style"), h, cfg.style_scale, cfg.max_style_points, cfg.seed,
                       sampling_regularity(c.xyz))
-    result_cloud = result.cloud if isinstance(result, StyleResult) else as_cloud(result, "result")
     if len(result_cloud) != len(c):
         raise InputError(f"result has {len(result_cloud)} points, the content {len(c)}: pass the result of this "
                          "content")

@@ -102,13 +102,55 @@ def _neighbour_mean_sq(values: torch.Tensor, nbr: torch.Tensor) -> torch.Tensor:
     return ((values[:, None, :] - values[nbr]) ** 2).sum(-1).mean()
 
 
-def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig) -> StyleResult:
+def _sparse(matrix: Any, dtype: torch.dtype) -> torch.Tensor:
+    coo = matrix.tocoo()
+    index = torch.from_numpy(np.stack([coo.row, coo.col]).astype(np.int64))
+    return torch.sparse_coo_tensor(index, torch.from_numpy(coo.data).to(dtype), coo.shape,
+                                   check_invariants=False).coalesce()
+
+
+class _MeshOffsets:
+    """Offsets of a mesh content: one height per vertex along its libigl vertex normal
+    (bounded by ``limit`` through a tanh), samples moved barycentrically with their face's
+    vertices, and the offset regulariser ``sum(m * |S d / h|^2)`` with ``S``, ``m`` from
+    :func:`pointstyle.mesh.smoothness_operator` (cotangent Laplacian and mass matrix)."""
+
+    def __init__(self, surface: Any, centre: torch.Tensor, scale: torch.Tensor, dtype: torch.dtype) -> None:
+        from . import mesh as mesh_
+
+        v = (surface.mesh.vertices - centre.numpy()) / float(scale)  # the normalised frame of the run
+        f = surface.mesh.faces
+        self.normals = torch.from_numpy(mesh_.vertex_normals(v, f)).to(dtype)
+        self.bary = _sparse(surface.matrix(), dtype)
+        S, m = mesh_.smoothness_operator(v, f)
+        self.S = _sparse(S, dtype)
+        self.m = torch.from_numpy(m).to(dtype)
+        self.raw = torch.zeros(len(v), 1, dtype=dtype, requires_grad=True)
+
+    def vertex_displacement(self, limit: float) -> torch.Tensor:
+        return limit * torch.tanh(self.raw / limit) * self.normals
+
+    def sample_displacement(self, d: torch.Tensor) -> torch.Tensor:
+        return torch.sparse.mm(self.bary, d)
+
+    def energy(self, d: torch.Tensor, h: float) -> torch.Tensor:
+        sd = torch.sparse.mm(self.S, d / h)
+        return (self.m * (sd ** 2).sum(-1)).sum()
+
+
+def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface: Optional[Any] = None
+             ) -> StyleResult:
     """Run pointstyle's optimiser (see the module docstring); ``stylize(method="pointstyle")``.
 
     Args:
         content: the cloud to stylise.
         style: the style as a cloud (an image already read as a flat cloud).
         cfg: the settings.
+        surface: for a mesh content, the :class:`~pointstyle.mesh.MeshSamples` that ``content``
+            is (``surface.cloud``). With ``offsets=True`` the mesh's *vertices* then move, each
+            along its normal, the samples with them, regularised by the mesh's cotangent
+            Laplacian; ``result.vertex_offsets`` is their ``(V, 3)`` displacement. Without a
+            surface the offsets are free 3-D vectors per point, regularised on the kNN graph.
 
     Returns:
         A :class:`StyleResult`. When only colours move, ``result.cloud.xyz`` *is*
@@ -170,14 +212,23 @@ def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig) -> StyleR
     field_ = ColourField(c.xyz, c.rgb, h, cfg.colour_levels)
     params = list(field_.parameters())
     raw_offsets = None
+    mesh_offsets = None
     limit = cfg.offset_limit  # content diagonal is 1 after normalising
-    if cfg.offsets:
+    if cfg.offsets and surface is not None:  # a mesh: vertices move along their normals
+        if len(surface.face) != len(content):
+            raise InputError(f"surface has {len(surface.face)} samples, the content {len(content)} points")
+        mesh_offsets = _MeshOffsets(surface, centre, scale, dtype)
+        params.append(mesh_offsets.raw)
+    elif cfg.offsets:
         raw_offsets = torch.zeros_like(c.xyz, requires_grad=True)
         params.append(raw_offsets)
 
     def terms() -> dict[str, torch.Tensor]:
         rgb = field_()
         xyz = c.xyz if raw_offsets is None else c.xyz + bounded_offsets(raw_offsets, limit)
+        if mesh_offsets is not None:
+            d = mesh_offsets.vertex_displacement(limit)
+            xyz = c.xyz + mesh_offsets.sample_displacement(d)
         feats = net(xyz, c.normals, rgb, nb_c, **cache)
         out = {"range": 100.0 * ColourField.range_penalty(rgb)}
         for name in layers:
@@ -188,9 +239,11 @@ def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig) -> StyleR
             out["content"] = cfg.content_weight * ((feats[content_layer] - content_target) ** 2).mean() / content_norm
         if cfg.smooth_weight > 0 and nbr is not None:
             out["smooth"] = cfg.smooth_weight * _neighbour_mean_sq(rgb, nbr)
-        if raw_offsets is not None and nbr is not None:
+        if raw_offsets is not None and nbr is not None:  # kNN graph Laplacian: offset minus its neighbours' mean
             off = (xyz - c.xyz) / h
             out["offset_smooth"] = cfg.offset_smooth_weight * ((off - off[nbr].mean(1)) ** 2).sum(-1).mean()
+        if mesh_offsets is not None:  # the mesh's cotangent Laplacian, area-weighted
+            out["offset_smooth"] = cfg.offset_smooth_weight * mesh_offsets.energy(d, h)
         return out
 
     def refresh(step: int) -> bool:
@@ -218,7 +271,15 @@ def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig) -> StyleR
     with torch.no_grad():
         final = {k: float(v) for k, v in terms().items()}
         rgb = field_().clamp(0, 1).to(out_dtype)
-        if raw_offsets is None:
+        vertex_offsets = None
+        if mesh_offsets is not None:  # the samples follow the displaced mesh; normals: its face normals
+            from .mesh import _face_normals
+
+            vertex_offsets = (mesh_offsets.vertex_displacement(limit).double() * scale).numpy()
+            moved_v = surface.mesh.vertices + vertex_offsets
+            xyz = (content.xyz.double() + torch.from_numpy(surface.matrix() @ vertex_offsets)).to(out_dtype)
+            normals = torch.from_numpy(_face_normals(moved_v, surface.mesh.faces)[surface.face]).to(out_dtype)
+        elif raw_offsets is None:
             xyz, normals = content.xyz.to(out_dtype), content.normals.to(out_dtype)
         else:  # in float64: large coordinates keep their precision
             moved = bounded_offsets(raw_offsets, limit).double() * scale
@@ -248,4 +309,4 @@ def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig) -> StyleR
         "torch": torch.__version__,
     }
     return StyleResult(result_cloud, run.history, cfg, run.seconds, setup_seconds, run.stop_reason, final, info,
-                       method="pointstyle")
+                       method="pointstyle", vertex_offsets=vertex_offsets)
