@@ -321,8 +321,10 @@ api("stylize 2-point content", _stylize(content=lambda d: PointCloud.create(_OK[
     lambda d: ["content", "2 point"])
 api("stylize coincident content", _stylize(content=lambda d: PointCloud.create(np.ones((30, 3)), np.tile(_UP[:1], (30, 1)))),
     errors.InputError, lambda d: ["content", "coincide"])
-api("stylize (N, 3) array as style", _stylize(style=lambda d: np.zeros((50, 3))), errors.InputTypeError,
-    lambda d: ["style"])
+api("stylize (N, 3) coincident array as style", _stylize(style=lambda d: np.zeros((50, 3))), errors.InputError,
+    lambda d: ["style", "coincide"])
+api("stylize (N, 4) array as style", _stylize(style=lambda d: np.zeros((50, 4))), errors.InputError,
+    lambda d: ["style", "(50, 4)"])
 api("stylize NaN image style", _stylize(style=lambda d: np.full((16, 16, 3), np.nan)), errors.NonFiniteError,
     lambda d: ["style", "NaN"])
 

@@ -12,6 +12,7 @@ from PIL import Image
 
 import pointstyle
 from pointstyle import PointCloud, load, save
+from pointstyle.errors import InputError
 from pointstyle.io import CLOUD_EXTS, IMAGE_EXTS, MESH_EXTS, as_cloud, image_to_cloud
 
 QUANT = 0.5 / 255 + 1e-6  # 8-bit colour quantisation
@@ -192,6 +193,8 @@ def test_as_cloud_accepts_cloud_path_and_array(tmp_path, sphere, style_image):
     assert len(as_cloud(style_image, "style")) == style_image.shape[0] * style_image.shape[1]
     assert len(as_cloud(torch.from_numpy(style_image), "style")) == style_image.shape[0] * style_image.shape[1]
     with pytest.raises(TypeError, match="style must be"):
+        as_cloud(np.zeros((5, 3, 2)), "style")
+    with pytest.raises(InputError, match="style: all 5 points coincide"):  # (N, 3) arrays are clouds now
         as_cloud(np.zeros((5, 3)), "style")
 
 

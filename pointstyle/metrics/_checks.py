@@ -95,10 +95,18 @@ def lags(value: Any) -> np.ndarray:
 
 
 def cloud(name: str, value: Any) -> PointCloud:
-    """``value`` itself, if it is a :class:`~pointstyle.PointCloud`."""
-    if not isinstance(value, PointCloud):
-        raise TypeError(f"{name} must be a PointCloud, got {type(value).__name__}")
-    return value
+    """``value`` itself if it is a :class:`~pointstyle.PointCloud`, else what
+    :func:`pointstyle.io.as_cloud` makes of it (a path, an ``(N, 3/6/9)`` array or tensor,
+    an open3d or trimesh cloud or mesh); anything else is an ``InputTypeError`` (a ``TypeError``)."""
+    if isinstance(value, PointCloud):
+        return value
+    if getattr(value, "ndim", 0) == 2 and getattr(value, "shape", (0, 0))[1] == 3:
+        # a colourless (N, 3) array here is most likely a cloud's field passed by mistake
+        raise TypeError(f"{name} must be a PointCloud, got {type(value).__name__} of shape {tuple(value.shape)} "
+                        "(pass an (N, 6) xyz + rgb array, a PointCloud, a path or an open3d / trimesh object)")
+    from ..io import as_cloud
+
+    return as_cloud(value, name)
 
 
 def lab_array(rgb: np.ndarray) -> np.ndarray:
