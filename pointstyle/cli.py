@@ -9,7 +9,9 @@
     pointstyle networks eval NAME [--random-weights] [--samples N] [--weights-dir DIR]
 
 Every output is checked before any work starts: not a folder, a supported
-extension (``--output`` .ply / .pcd, ``--render`` and ``render --output`` .png,
+extension (``--output`` .ply / .pcd for a cloud; for a mesh content .ply / .obj /
+.glb / .gltf / .off, the mesh with its faces, or .pcd, its stylised surface
+samples; ``--render`` and ``render --output`` .png,
 ``--json`` .json), its folder exists and is writable, and an existing file is
 kept unless ``--force`` (a folder is never replaced). Outputs are written
 atomically (:mod:`pointstyle.files`), so a failed run leaves nothing
@@ -51,7 +53,9 @@ __all__ = ["main"]
 
 BUG_LINE = "this is a bug in pointstyle; please report it"
 
-CLOUD_OUT_EXTS = (".ply", ".pcd")  # what pointstyle.save writes
+CLOUD_OUT_EXTS = (".ply", ".pcd")  # what pointstyle.save writes a cloud to
+MESH_OUT_EXTS = (".ply", ".obj", ".glb", ".gltf", ".off")  # ... and a mesh to
+TRANSFER_OUT_EXTS = (".ply", ".pcd", ".obj", ".glb", ".gltf", ".off")
 PNG_EXTS = (".png",)
 JSON_EXTS = (".json",)
 
@@ -91,6 +95,8 @@ def _config_from_args(args: argparse.Namespace):
     from .config import StyleConfig
 
     kw = {"steps": args.steps, "seed": args.seed, "offsets": args.offsets, "progress": not args.quiet}
+    if getattr(args, "texture", False):
+        kw["mesh_colours"] = "texture"
     if args.style_scale is not None:
         kw["style_scale"] = args.style_scale
     if getattr(args, "random_weights", False):
@@ -115,7 +121,12 @@ def _run_transfer(content, style, cfg, output: Path, render_path: Optional[Path]
     if method == "pointstyle":
         result = stylize(content, style, cfg)
     else:
-        result = stylize(content, style, method=method, steps=cfg.steps, seed=cfg.seed, progress=cfg.progress)
+        result = stylize(content, style, method=method, steps=cfg.steps, seed=cfg.seed, progress=cfg.progress,
+                         mesh_samples=cfg.mesh_samples, mesh_colours=cfg.mesh_colours)
+    if result.mesh is not None and not hasattr(content, "xyz"):  # the sheet shows a mesh content sampled
+        from .io import as_cloud
+
+        content = as_cloud(content, "content", len(result.cloud), seed=getattr(cfg, "seed", 0))
     summary = result.summary()
     summary["method"] = method
     img = None
@@ -129,7 +140,8 @@ def _run_transfer(content, style, cfg, output: Path, render_path: Optional[Path]
                     caption=f"{what}, {max(result.steps - 1, 0)} steps, {result.seconds:.1f} s")
     if make_folder is not None:  # made only now that there is something to put in it
         make_folder.mkdir(parents=True, exist_ok=True)
-    save(result.cloud, output, force=force)
+    mesh_out = result.mesh is not None and output.suffix.lower() in MESH_OUT_EXTS
+    save(result.mesh if mesh_out else result.cloud, output, force=force)
     _write_json(summary, output.with_suffix(".json"), force=force, what="--output's summary")
     if img is not None:
         save_png(img, render_path, force=force, what="--render")
@@ -147,13 +159,30 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
         raise ConfigError(f"--method must be one of {', '.join(methods.available())}, got {args.method!r}")
     output = Path(args.output)
     render_path = Path(args.render) if args.render else None
-    _check(output, "--output", args.force, CLOUD_OUT_EXTS)
+    from .errors import OutputFormatError
+    from .io import is_mesh_input
+
+    _check(output, "--output", args.force, TRANSFER_OUT_EXTS)
     _check(output.with_suffix(".json"), "--output's summary", args.force, JSON_EXTS)
     _check(render_path, "--render", args.force, PNG_EXTS)
     _check_distinct([("--output", output), ("--render", render_path)])
     cfg = _config_from_args(args)
     cfg.validate()
-    content = load(args.content, args.points)
+    if is_mesh_input(args.content):  # a mesh in gives a mesh out: stylize reads it, faces kept
+        if args.points is not None:
+            cfg = cfg.replace(mesh_samples=args.points)
+        if output.suffix.lower() == ".obj" and cfg.mesh_colours == "texture":
+            for extra in (output.with_suffix(".mtl"), output.with_suffix(".png")):
+                _check(extra, "--output's texture", args.force)
+        content = args.content
+        _check_distinct([("--output", output), ("content", Path(args.content))])
+    else:
+        if output.suffix.lower() not in CLOUD_OUT_EXTS:
+            raise OutputFormatError(f"--output {output}: the content {args.content} is a point cloud, which has no "
+                                    f"faces for {output.suffix}; write {' or '.join(CLOUD_OUT_EXTS)}")
+        if cfg.mesh_colours == "texture":
+            raise ConfigError(f"--texture: the content {args.content} is a point cloud, not a mesh with a UV map")
+        content = load(args.content, args.points)
     style = load(args.style)
     summary = _run_transfer(content, style, cfg, output, render_path, args.force, args.method)
     print(f"wrote {output} ({max(summary['steps'] - 1, 0)} steps, {summary['seconds']:.1f} s, stop: {summary['stop_reason']})")
@@ -337,9 +366,16 @@ def build_parser() -> argparse.ArgumentParser:
     t = sub.add_parser("transfer", help="stylise a cloud with an image or another cloud/mesh")
     t.add_argument("content", help="content cloud or mesh (ply, pcd, xyz, pts, obj, off, stl, glb)")
     t.add_argument("style", help="style image (png, jpg) or coloured cloud / mesh")
-    t.add_argument("--output", "-o", required=True, help="result .ply (a .json summary is written beside it)")
+    t.add_argument("--output", "-o", required=True,
+                   help="result: .ply / .pcd for a cloud; for a mesh content the mesh (faces and vertex order kept, "
+                        "vertex colours) as .ply / .obj / .glb / .gltf / .off, or .pcd for its stylised samples "
+                        "(a .json summary is written beside it)")
     t.add_argument("--render", default=None, help="also write a content / style / result sheet PNG")
-    t.add_argument("--points", type=int, default=None, help="points to sample from a mesh content")
+    t.add_argument("--points", type=int, default=None,
+                   help="surface samples of a mesh content: at least this many and one per vertex (default 10000)")
+    t.add_argument("--texture", action="store_true",
+                   help="mesh content with a UV map: bake the result into a texture (.obj writes NAME.mtl and "
+                        "NAME.png beside it) instead of vertex colours")
     _add_style_options(t, 150)
     t.set_defaults(func=_cmd_transfer)
 
