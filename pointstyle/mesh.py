@@ -115,8 +115,9 @@ class Mesh:
 
     # ------------------------------------------------------------------ conversion
     @classmethod
-    def from_trimesh(cls, tm: Any, kind: str = "trimesh") -> "Mesh":
-        """From a ``trimesh.Trimesh``: vertex, face or texture (UV + image) colours."""
+    def from_trimesh(cls, tm: Any, kind: str = "mesh") -> "Mesh":
+        """From a ``trimesh.Trimesh``: vertex, face or texture (UV + image) colours; ``kind``: what
+        :meth:`to_kind` gives back (:func:`as_mesh` sets ``"trimesh"``)."""
         import trimesh
 
         v = np.asarray(tm.vertices, dtype=np.float64).copy()
@@ -143,11 +144,11 @@ class Mesh:
         return out
 
     @classmethod
-    def from_open3d(cls, om: Any) -> "Mesh":
+    def from_open3d(cls, om: Any, kind: str = "mesh") -> "Mesh":
         """From an ``open3d.geometry.TriangleMesh``: vertex colours, or a texture through its triangle UVs."""
         v = np.asarray(om.vertices, dtype=np.float64).copy()
         f = np.asarray(om.triangles, dtype=np.int64).reshape(-1, 3).copy()
-        out = cls(v, f, kind="open3d")
+        out = cls(v, f, kind=kind)
         if om.has_vertex_colors():
             out.vertex_rgb = np.asarray(om.vertex_colors, dtype=np.float64).clip(0, 1).copy()
         uvs = np.asarray(om.triangle_uvs, dtype=np.float64)
@@ -362,9 +363,9 @@ def as_mesh(obj: Any, name: str = "mesh") -> Mesh:
     if isinstance(obj, Mesh):
         m = obj
     elif _is_open3d(obj, "TriangleMesh"):
-        m = Mesh.from_open3d(obj)
+        m = Mesh.from_open3d(obj, kind="open3d")
     elif is_mesh(obj):
-        m = Mesh.from_trimesh(obj)
+        m = Mesh.from_trimesh(obj, kind="trimesh")
     else:
         raise InputTypeError(f"{name} must be a mesh (trimesh.Trimesh, open3d TriangleMesh or pointstyle Mesh), "
                              f"got {type(obj).__name__}")

@@ -1,0 +1,319 @@
+"""Meshes in, meshes out, and the objects users hold (pointstyle.mesh, io.as_cloud / as_mesh / save).
+
+Run with ``-s`` to see the input-kind table (what each kind gives back).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+import pointstyle as ps
+from pointstyle import PointCloud, errors
+from pointstyle import mesh as M
+from pointstyle.io import MESH_SAVE_EXTS, as_cloud, as_mesh, is_mesh_input, load_mesh, save
+
+trimesh = pytest.importorskip("trimesh")
+o3d = pytest.importorskip("open3d")
+ROOT = Path(__file__).resolve().parents[1]
+
+
+# ---------------------------------------------------------------------------- fixtures
+def _sphere(subdivisions: int = 2):
+    """An icosphere whose vertex colours vary with position (red along x, green along y)."""
+    m = trimesh.creation.icosphere(subdivisions=subdivisions)
+    v = np.asarray(m.vertices)
+    rgb = np.stack([(v[:, 0] + 1) / 2, (v[:, 1] + 1) / 2, np.full(len(v), 0.3)], 1)
+    rgba = np.full((len(v), 4), 255, dtype=np.uint8)
+    rgba[:, :3] = np.round(rgb * 255)
+    m.visual.vertex_colors = rgba
+    return m
+
+
+def _textured_plane(n: int = 9):
+    """A flat n x n grid with a UV map and a 16 x 16 red / blue checker texture."""
+    from PIL import Image
+
+    g = np.linspace(0, 1, n)
+    xx, yy = np.meshgrid(g, g)
+    v = np.stack([xx.ravel(), yy.ravel(), np.zeros(n * n)], 1)
+    idx = np.arange(n * n).reshape(n, n)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
+    f = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+    check = ((np.arange(16)[:, None] // 4 + np.arange(16)[None, :] // 4) % 2).astype(bool)
+    img = np.where(check[..., None], [220, 30, 30], [30, 30, 220]).astype(np.uint8)
+    image = Image.fromarray(img)
+    visual = trimesh.visual.TextureVisuals(uv=v[:, :2].copy(), image=image)
+    return trimesh.Trimesh(v, f, visual=visual, process=False)
+
+
+def _o3d_mesh(tm):
+    om = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(np.asarray(tm.vertices)),
+                                   o3d.utility.Vector3iVector(np.asarray(tm.faces, dtype=np.int32)))
+    om.vertex_colors = o3d.utility.Vector3dVector(np.asarray(tm.visual.vertex_colors)[:, :3] / 255.0)
+    return om
+
+
+def _cloud_array(n: int = 400, seed: int = 0) -> np.ndarray:
+    """(n, 9): points on a unit sphere, rgb from position, normals = positions."""
+    x = np.random.default_rng(seed).normal(size=(n, 3))
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    return np.concatenate([x, (x + 1) / 2, x], 1)
+
+
+# ---------------------------------------------------------------------------- the input-kind table
+def _kinds(tmp: Path) -> list[tuple[str, object, int, bool, str]]:
+    """``(name, object, expected point count from as_cloud, colours kept, mesh kind back or "")``."""
+    sphere = _sphere()
+    arr = _cloud_array()
+    cloud = PointCloud.create(arr[:, :3], arr[:, 6:], arr[:, 3:6])
+    ply = save(cloud, tmp / "cloud.ply")
+    mesh_ply = save(sphere, tmp / "mesh.ply")
+    mesh_obj = save(sphere, tmp / "mesh.obj")
+    o3d_pc = cloud.to_open3d()
+    tm_pc = cloud.to_trimesh()
+    return [
+        ("PointCloud", cloud, 400, True, ""),
+        ("path: cloud .ply", str(ply), 400, True, ""),
+        ("path: mesh .ply (faces)", str(mesh_ply), 10000, True, "Trimesh"),
+        ("path: mesh .obj", mesh_obj, 10000, True, "Trimesh"),
+        ("numpy (N, 3) xyz", arr[:, :3], 400, False, ""),
+        ("numpy (N, 6) xyz rgb", arr[:, :6], 400, True, ""),
+        ("numpy (N, 9) xyz rgb normals", arr, 400, True, ""),
+        ("torch (N, 6) xyz rgb", torch.from_numpy(arr[:, :6]).float(), 400, True, ""),
+        ("torch (N, 9)", torch.from_numpy(arr), 400, True, ""),
+        ("open3d PointCloud", o3d_pc, 400, True, ""),
+        ("open3d TriangleMesh", _o3d_mesh(sphere), 10000, True, "TriangleMesh"),
+        ("trimesh PointCloud", tm_pc, 400, True, ""),
+        ("trimesh Trimesh (vertex colours)", sphere, 10000, True, "Trimesh"),
+        ("trimesh Trimesh (texture, UV)", _textured_plane(), 10000, True, "Trimesh"),
+        ("pointstyle Mesh", M.Mesh.from_trimesh(sphere), 10000, True, "Mesh"),
+    ]
+
+
+def test_every_input_kind_and_what_comes_back(tmp_path, capsys):
+    rows = []
+    style = PointCloud.create(*(np.asarray(t) for t in (_cloud_array(300, 1)[:, :3], _cloud_array(300, 1)[:, 6:])),
+                              np.tile([0.9, 0.8, 0.1], (300, 1)))
+    for name, obj, n, coloured, mesh_kind in _kinds(tmp_path):
+        c = as_cloud(obj, "content")
+        assert isinstance(c, PointCloud) and len(c) == n, name
+        grey = bool(torch.allclose(c.rgb, torch.full_like(c.rgb, 0.5)))
+        assert grey != coloured, f"{name}: colours {'lost' if coloured else 'invented'}"
+        assert is_mesh_input(obj) == bool(mesh_kind), name
+        r = ps.stylize(obj, style, method="reinhard", mesh_samples=2000)  # closed form: fast
+        back = type(r.mesh).__name__ if r.mesh is not None else ""
+        assert back == mesh_kind, f"{name}: result.mesh is {back or None}, expected {mesh_kind or None}"
+        if r.mesh is not None:
+            m = as_mesh(r.mesh, "result")
+            src = as_mesh(obj, "content")
+            assert len(m.vertices) == len(src.vertices) and np.array_equal(m.faces, src.faces), name
+            assert m.vertex_rgb is not None and not np.allclose(m.vertex_rgb, 0.5), name
+            assert len(r.cloud) == max(2000, len(src.vertices))
+        else:
+            assert len(r.cloud) == n
+        assert isinstance(r.cloud.to_open3d(), o3d.geometry.PointCloud)
+        assert isinstance(r.cloud.to_trimesh(), trimesh.PointCloud)
+        rows.append(f"| {name} | {type(obj).__name__} | {len(c)} points, {'colours kept' if coloured else 'grey'} | "
+                    f"{back or '-'} |")
+    with capsys.disabled():
+        print("\n| input | type | as_cloud gives | stylize: result.mesh |\n|---|---|---|---|\n" + "\n".join(rows))
+
+
+# ---------------------------------------------------------------------------- save round trips
+@pytest.mark.parametrize("ext", MESH_SAVE_EXTS)
+def test_mesh_round_trip_keeps_faces_vertex_order_and_colours(tmp_path, ext):
+    m = _sphere()
+    p = save(m, tmp_path / f"m{ext}")
+    back = load_mesh(p)
+    assert np.array_equal(back.faces, m.faces)
+    np.testing.assert_allclose(back.vertices, m.vertices, atol=1e-6)  # PLY / GLB hold float32
+    assert back.visual.kind == "vertex"
+    np.testing.assert_array_equal(back.visual.vertex_colors, m.visual.vertex_colors)
+    om = _o3d_mesh(m)  # an open3d mesh saves the same
+    save(om, tmp_path / f"o{ext}")
+    assert np.array_equal(load_mesh(tmp_path / f"o{ext}").faces, m.faces)
+    assert sorted(os.listdir(tmp_path)) == sorted([f"m{ext}", f"o{ext}"]), "no temporary file left"
+
+
+@pytest.mark.parametrize("ext", [".obj", ".glb"])
+def test_textured_mesh_round_trip(tmp_path, ext):
+    m = _textured_plane()
+    save(m, tmp_path / f"t{ext}")
+    if ext == ".obj":
+        assert sorted(os.listdir(tmp_path)) == ["t.mtl", "t.obj", "t.png"]
+    back = M.Mesh.from_trimesh(load_mesh(tmp_path / f"t{ext}"))
+    assert back.texture is not None and back.corner_uv is not None
+    assert np.array_equal(back.faces, m.faces)
+    src = M.Mesh.from_trimesh(m)
+    face = np.arange(len(m.faces))
+    bary = np.full((len(face), 3), 1 / 3)
+    np.testing.assert_allclose(back.colours_at(face, bary), src.colours_at(face, bary), atol=2 / 255)
+
+
+def test_save_refuses_what_it_cannot_write(tmp_path):
+    cloud = as_cloud(_cloud_array(), "c")
+    with pytest.raises(errors.OutputFormatError, match="c.obj"):
+        save(cloud, tmp_path / "c.obj")  # a cloud has no faces
+    with pytest.raises(errors.OutputFormatError, match="m.pcd"):
+        save(_sphere(), tmp_path / "m.pcd")
+    save(_sphere(), tmp_path / "m.glb")
+    with pytest.raises(errors.OutputExistsError):
+        save(_sphere(), tmp_path / "m.glb")
+    with pytest.raises(errors.InputTypeError, match="cloud must be a PointCloud or a mesh"):
+        save({"not": "a mesh"}, tmp_path / "x.ply")
+    assert os.listdir(tmp_path) == ["m.glb"]
+
+
+# ---------------------------------------------------------------------------- colours carried back
+def test_splatting_carries_a_smooth_colour_field_back_to_the_vertices():
+    m = M.as_mesh(_sphere(3), "m")
+    s = m.sample(8000, seed=1)
+    x = s.cloud.xyz.double().numpy()
+    rgb = np.stack([(x[:, 0] + 1) / 2, (x[:, 2] + 1) / 2, np.full(len(x), 0.5)], 1)  # a new field on the samples
+    back = s.carry_back(rgb)
+    v = m.vertices
+    want = np.stack([(v[:, 0] + 1) / 2, (v[:, 2] + 1) / 2, np.full(len(v), 0.5)], 1)
+    assert np.abs(back - want).max() < 0.06 and np.abs(back - want).mean() < 0.02
+    few = m.sample(50, seed=0)  # most vertices get no sample: nearest-sample fallback, nothing left black
+    np.testing.assert_allclose(few.carry_back(np.full((50, 3), 0.7)), 0.7, atol=1e-12)
+
+
+def test_bake_writes_the_samples_colours_into_the_texture():
+    m = M.as_mesh(_textured_plane(), "m")
+    s = m.sample(4000, seed=0)
+    x = s.cloud.xyz.double().numpy()
+    rgb = np.where((x[:, :1] < 0.5), [1.0, 1.0, 0.0], [0.0, 1.0, 0.0])  # left yellow, right green
+    tex = s.bake(rgb, size=32)
+    assert tex.shape == (32, 32, 3)
+    assert np.allclose(tex[:, :12], [1, 1, 0], atol=1e-6) and np.allclose(tex[:, -12:], [0, 1, 0], atol=1e-6)
+    r = ps.stylize(_textured_plane(), as_cloud(_cloud_array(), "s"), method="reinhard", mesh_colours="texture",
+                   mesh_samples=2000)
+    assert isinstance(r.mesh.visual, trimesh.visual.texture.TextureVisuals)
+    assert r.info["mesh"]["texture"] == [16, 16]
+    with pytest.raises(errors.InputError, match="content: mesh_colours='texture' needs a mesh with a UV map"):
+        ps.stylize(_sphere(), as_cloud(_cloud_array(), "s"), method="reinhard", mesh_colours="texture")
+
+
+def test_a_mesh_stylised_keeps_faces_and_vertex_order_and_its_colours_change():
+    m = _sphere(2)
+    style = as_cloud(np.concatenate([_cloud_array(3000, 2)[:, :3], np.tile([0.1, 0.2, 0.9], (3000, 1))], 1), "s")
+    r = ps.stylize(m, style, steps=2, mesh_samples=600, network="patch", progress=False)
+    assert isinstance(r.mesh, trimesh.Trimesh)
+    assert np.array_equal(r.mesh.faces, m.faces)
+    assert np.array_equal(r.mesh.vertices, m.vertices)  # colours only: positions untouched, same order
+    before = np.asarray(m.visual.vertex_colors)[:, :3].astype(int)
+    after = np.asarray(r.mesh.visual.vertex_colors)[:, :3].astype(int)
+    assert np.abs(after - before).mean() > 10
+    assert r.info["mesh"]["samples"] == 600 and len(r.cloud) == 600
+    score = ps.evaluate_result(m, style, r)  # the same samples are scored
+    assert np.isfinite(score["palette"])
+
+
+# ---------------------------------------------------------------------------- offsets on a mesh
+def test_offsets_move_vertices_along_normals_smoothly_without_flips():
+    m = trimesh.creation.icosphere(subdivisions=3)  # watertight, 642 vertices
+    style = as_cloud(_cloud_array(3000, 3)[:, :6], "s")
+    kw = dict(steps=6, mesh_samples=1500, network="patch", offsets=True, progress=False, seed=0)
+    r = ps.stylize(m, style, **kw)
+    free = ps.stylize(m, style, offset_smooth_weight=0.0, **kw)
+    info = r.info["mesh"]
+    assert info["flipped_faces"]["after"] == 0
+    assert info["self_intersections"] == {"before": 0, "after": 0, "added": 0}
+    assert info["watertight"] == {"before": True, "after": True} and r.mesh.is_watertight
+    assert np.array_equal(r.mesh.faces, m.faces)
+    d = r.vertex_offsets
+    assert np.abs(d).max() > 0
+    n = M.vertex_normals(m.vertices, m.faces)
+    along = (d * n).sum(1, keepdims=True) * n
+    np.testing.assert_allclose(d, along, atol=1e-6 * np.abs(d).max())  # along the normals (float32 run)
+    np.testing.assert_allclose(np.asarray(r.mesh.vertices), m.vertices + d, atol=1e-12)
+    e_reg = M.laplacian_energy(m.vertices, m.faces, d) / max(float((d ** 2).sum(1).mean()), 1e-300)
+    e_free = M.laplacian_energy(m.vertices, m.faces, free.vertex_offsets) / float(
+        (free.vertex_offsets ** 2).sum(1).mean())
+    assert e_reg < e_free, (e_reg, e_free)  # relative roughness: lower with the regulariser
+    assert M.laplacian_energy(m.vertices, m.faces, d) < M.laplacian_energy(m.vertices, m.faces, free.vertex_offsets)
+    # the samples sit on the displaced mesh
+    import igl
+
+    d2 = igl.point_mesh_squared_distance(r.cloud.xyz.double().numpy(), np.asarray(r.mesh.vertices),
+                                         np.asarray(r.mesh.faces, dtype=np.int64))[0]
+    assert np.sqrt(d2).max() < 1e-6
+
+
+def test_flips_and_self_intersections_are_counted():
+    m = trimesh.creation.icosphere(subdivisions=1)
+    v = np.asarray(m.vertices)
+    assert M.flipped_faces(v, v, m.faces) == 0
+    assert M.flipped_faces(v, -v, m.faces) == len(m.faces)  # a point reflection turns every face inside out
+    pushed = v.copy()
+    pushed[0] *= -1.0  # one vertex through the sphere: its faces fold over
+    assert M.flipped_faces(v, pushed, m.faces) > 0
+    a = trimesh.creation.icosphere(subdivisions=1)
+    b = a.copy()
+    b.apply_translation([1.0, 0, 0])
+    two = trimesh.util.concatenate([a, b])
+    assert M.self_intersections(two.vertices, two.faces) > 0
+    assert M.self_intersections(a.vertices, a.faces) == 0
+    b.apply_translation([3.0, 0, 0])
+    apart = trimesh.util.concatenate([a, b])
+    assert M.self_intersections(apart.vertices, apart.faces) == 0
+    assert M.is_watertight(a.vertices, a.faces) and not M.is_watertight(a.vertices, a.faces[1:])
+    # the Laplacian energy: zero for a translation, positive for noise
+    assert M.laplacian_energy(v, m.faces, np.tile([0.1, 0.2, 0.3], (len(v), 1))) < 1e-20
+    assert M.laplacian_energy(v, m.faces, np.random.default_rng(0).normal(size=v.shape)) > 0.1
+
+
+# ---------------------------------------------------------------------------- bad objects
+@pytest.mark.parametrize("bad, kind, words", [
+    (np.zeros((10, 4)), errors.InputError, ["content", "(10, 4)", "(N, 3), (N, 6) or (N, 9)"]),
+    (np.zeros((10, 3, 2)), errors.InputTypeError, ["content", "(10, 3, 2)"]),
+    (np.full((10, 6), np.nan), errors.NonFiniteError, ["content", "NaN"]),
+    (torch.full((10, 3), float("nan")), errors.NonFiniteError, ["content", "NaN"]),
+    (lambda: trimesh.Trimesh(np.random.default_rng(0).random((8, 3)), np.zeros((0, 3), int), process=False),
+     errors.InputError, ["content", "no faces"]),
+    (lambda: o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(np.random.default_rng(0).random((8, 3))),
+                                       o3d.utility.Vector3iVector(np.zeros((0, 3), np.int32))),
+     errors.InputError, ["content", "no faces"]),
+    (lambda: trimesh.Trimesh(np.array([[0, 0, 0], [1, 0, 0], [np.nan, 1, 0]]), [[0, 1, 2]], process=False),
+     errors.NonFiniteError, ["content", "NaN"]),
+    ({"xyz": 1}, errors.InputTypeError, ["content", "dict"]),
+])
+def test_bad_objects_are_named(bad, kind, words):
+    obj = bad() if callable(bad) else bad
+    style = as_cloud(_cloud_array(), "style")
+    for call in (lambda: as_cloud(obj, "content"), lambda: ps.stylize(obj, style, method="reinhard")):
+        with pytest.raises(kind) as exc:
+            call()
+        for w in words:
+            assert w in str(exc.value), (w, str(exc.value))
+
+
+def test_a_mesh_file_without_faces_is_named(tmp_path):
+    p = tmp_path / "flat.obj"
+    p.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\n")
+    with pytest.raises(errors.FileFormatError, match="flat.obj"):
+        load_mesh(p)
+
+
+# ---------------------------------------------------------------------------- command line
+def test_cli_mesh_in_gives_mesh_out(tmp_path):
+    src = save(_sphere(), tmp_path / "in.off")
+    style = save(as_cloud(_cloud_array(), "s"), tmp_path / "style.ply")
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    out = tmp_path / "out.glb"
+    run = subprocess.run([sys.executable, "-m", "pointstyle.cli", "transfer", str(src), str(style), "-o", str(out),
+                          "--method", "reinhard", "--points", "1000", "--quiet"], capture_output=True, text=True,
+                         env=env)
+    assert run.returncode == 0, run.stderr
+    back = load_mesh(out)
+    assert np.array_equal(back.faces, _sphere().faces) and back.visual.kind == "vertex"
+    bad = subprocess.run([sys.executable, "-m", "pointstyle.cli", "transfer", str(style), str(style), "-o",
+                          str(tmp_path / "c.obj"), "--quiet"], capture_output=True, text=True, env=env)
+    assert bad.returncode == 2 and "point cloud" in bad.stderr and not (tmp_path / "c.obj").exists()
