@@ -1,7 +1,7 @@
 """The mix-in experiment of Mazeika & Whitehead: one shape takes the style of another.
 
     python examples/mixin.py [--steps N] [--weights=-4,0,4,8,15] [--out DIR]
-                             [--points N] [--layer conv3] [--loss gram] [--init content]
+                             [--points N] [--layer conv3] [--loss gram] [--init content] [--mesh]
 
 Content: the demo blob shipped in the package (``demo_content``); style: a
 trimesh torus coloured with red / blue stripes around its axis. The style
@@ -18,6 +18,15 @@ then one column per weight, labelled ``2^k``) and ``DIR/mixin.json``: per
 method and weight, the Chamfer and Hausdorff distance of the result's points to
 the content's, divided by the content's bounding-box diagonal (the "noise
 sphere" measure: near 0 keeps the shape, order 0.1 and above has lost it).
+
+``--mesh``: the same sweep on meshes, pointstyle's offset mode only. Content: a
+watertight icosphere (2562 vertices); style: the striped torus as a mesh (vertex
+colours). The mesh's vertices move along their normals under the cotangent-
+Laplacian regulariser (:mod:`pointstyle.mesh`); each result is a mesh with the
+content's faces, and ``mixin.json`` records per weight its flipped faces,
+self-intersections and watertightness before and after (the content is
+watertight, so is every result) and writes ``DIR/mixin_2^k.ply``.
+``mazeika`` is left out there: it moves points freely, which a mesh cannot follow.
 """
 
 from __future__ import annotations
@@ -34,7 +43,9 @@ import torch
 import pointstyle as ps
 from pointstyle import PointCloud
 from pointstyle.baselines import mazeika_transfer
+from pointstyle.io import as_cloud
 from pointstyle.losses import chamfer_hausdorff
+from pointstyle.mesh import Mesh
 from pointstyle.render import save_png, sheet
 
 
@@ -48,6 +59,20 @@ def striped_torus(points: int, seed: int = 1) -> PointCloud:
     on = (np.floor(angle / (np.pi / 6)) % 2 == 0)[:, None]
     rgb = np.where(on, [0.9, 0.25, 0.1], [0.1, 0.25, 0.85])
     return cloud.with_rgb(torch.from_numpy(rgb).to(cloud.xyz.dtype))
+
+
+def striped_torus_mesh():
+    """The striped torus of :func:`striped_torus` as a trimesh mesh with vertex colours."""
+    import trimesh
+
+    mesh = trimesh.creation.torus(1.0, 0.3)
+    v = np.asarray(mesh.vertices)
+    on = (np.floor(np.arctan2(v[:, 1], v[:, 0]) / (np.pi / 6)) % 2 == 0)[:, None]
+    rgb = np.where(on, [0.9, 0.25, 0.1], [0.1, 0.25, 0.85])
+    rgba = np.full((len(v), 4), 255, dtype=np.uint8)
+    rgba[:, :3] = np.round(rgb * 255)
+    mesh.visual.vertex_colors = rgba
+    return mesh
 
 
 def shape_distance(result: PointCloud, content: PointCloud) -> dict[str, float]:
@@ -80,12 +105,16 @@ def main() -> None:
     ap.add_argument("--layer", default="conv3", help="pointnet-mw layer of the mazeika runs")
     ap.add_argument("--loss", default="gram", help="mazeika style loss: gram, squared, chamfer, hausdorff")
     ap.add_argument("--init", default="content", help="mazeika start: content or noise")
+    ap.add_argument("--mesh", action="store_true",
+                    help="meshes in, meshes out: an icosphere takes the torus's style, pointstyle offsets only")
     args = ap.parse_args()
     if args.steps < 1:
         raise SystemExit(f"--steps must be at least 1, got {args.steps}")
     exps = parse_weights(args.weights)
     torch.manual_seed(0)
 
+    if args.mesh:
+        return main_mesh(args, exps)
     from pointstyle.data.make_demo import demo_content
 
     content = demo_content(args.points)
@@ -135,6 +164,55 @@ def main() -> None:
     save_png(np.concatenate(padded, axis=0), out / "mixin_sheet.png")
     (out / "mixin.json").write_text(json.dumps(record, indent=2, default=str))
     print(f"wrote {out}/mixin_sheet.png and {out}/mixin.json")
+
+
+def main_mesh(args: argparse.Namespace, exps: list[int]) -> None:
+    """The sweep on meshes (``--mesh``)."""
+    import trimesh
+
+    from pointstyle.files import write_json
+
+    content_mesh = trimesh.creation.icosphere(subdivisions=4)
+    content_mesh.visual.vertex_colors = np.tile([200, 200, 200, 255], (len(content_mesh.vertices), 1)).astype(np.uint8)
+    style_mesh = striped_torus_mesh()
+    samples = max(args.points, len(content_mesh.vertices))
+    content = Mesh.from_trimesh(content_mesh).sample(samples, seed=0).cloud
+    style = as_cloud(style_mesh, "style", samples)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    record: dict = {
+        "experiment": "mix-in on meshes: pointstyle offsets (vertices along their normals, cotangent-Laplacian "
+                      "regulariser), style weight swept over powers of two, content weight 1",
+        "content": f"trimesh icosphere(4): {len(content_mesh.vertices)} vertices, {len(content_mesh.faces)} faces, "
+                   f"watertight {content_mesh.is_watertight}; {samples} surface samples",
+        "style": "trimesh torus(1.0, 0.3) with 12 red/blue vertex-colour stripes",
+        "steps": args.steps, "pointstyle": ps.__version__, "torch": torch.__version__,
+        "measure": "chamfer_rel / hausdorff_rel: the result's samples to the content's, over the diagonal",
+        "results": {},
+    }
+    columns = [("content", content), ("style", style)]
+    for k in exps:
+        w = 2.0 ** k
+        t = time.perf_counter()
+        res = ps.stylize(content_mesh, style, offsets=True, network="patch", style_weight=w, content_weight=1.0,
+                         steps=args.steps, mesh_samples=samples, progress=False)
+        wall = time.perf_counter() - t
+        d = shape_distance(res.cloud, content)
+        info = res.info["mesh"]
+        record["results"][f"2^{k}"] = {"style_weight": w, **d, "wall_seconds": wall, "steps": res.steps - 1,
+                                       "stop_reason": res.stop_reason, **{key: info[key] for key in (
+                                           "offset_scale", "flipped_faces", "self_intersections", "watertight",
+                                           "offset_max_over_diagonal")}}
+        ps.save(res.mesh, out / f"mixin_2^{k}.ply", force=True)
+        columns.append((f"2^{k}  CD {d['chamfer_rel']:.4f}", res.cloud))
+        print(f"mesh w=2^{k:<3d} chamfer/diag {d['chamfer_rel']:.4f}  hausdorff/diag {d['hausdorff_rel']:.4f}  "
+              f"flipped {info['flipped_faces']['after']}  self-intersections {info['self_intersections']['after']}  "
+              f"watertight {info['watertight']['after']}  ({res.steps - 1} steps, {wall:.1f} s)", flush=True)
+    save_png(sheet(columns, size=220, caption=f"meshes: stylize(icosphere mesh, offsets=True), patch network; "
+                                               f"{args.steps} steps; label: style weight, Chamfer/diagonal"),
+             out / "mixin_mesh_sheet.png")
+    write_json(record, out / "mixin_mesh.json", force=True)
+    print(f"wrote {out}/mixin_mesh_sheet.png, {out}/mixin_mesh.json and {out}/mixin_2^k.ply")
 
 
 if __name__ == "__main__":

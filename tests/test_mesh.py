@@ -317,3 +317,18 @@ def test_cli_mesh_in_gives_mesh_out(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "pointstyle.cli", "transfer", str(style), str(style), "-o",
                           str(tmp_path / "c.obj"), "--quiet"], capture_output=True, text=True, env=env)
     assert bad.returncode == 2 and "point cloud" in bad.stderr and not (tmp_path / "c.obj").exists()
+
+
+@pytest.mark.slow
+def test_mixin_example_on_meshes_keeps_the_surface_watertight(tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
+    run = subprocess.run([sys.executable, str(ROOT / "examples" / "mixin.py"), "--mesh", "--steps", "1",
+                          "--weights=8", "--out", str(tmp_path / "mx")], capture_output=True, text=True, env=env,
+                         timeout=600)
+    assert run.returncode == 0, run.stderr[-3000:]
+    import json
+
+    rec = json.loads((tmp_path / "mx" / "mixin_mesh.json").read_text())["results"]["2^8"]
+    assert rec["watertight"] == {"before": True, "after": True} and rec["flipped_faces"]["after"] == 0
+    back = load_mesh(tmp_path / "mx" / "mixin_2^8.ply")
+    assert back.is_watertight and len(back.faces) == 5120
