@@ -322,6 +322,9 @@ def load(path: PathLike, points: Optional[int] = None, *, seed: int = 0,
          max_pixels: Optional[int] = MAX_IMAGE_PIXELS) -> PointCloud:
     """Read a point cloud, a mesh (sampled) or an image (as a flat cloud).
 
+    A mesh is read here as surface samples; :func:`load_mesh` keeps its faces,
+    and :func:`pointstyle.stylize` given the path gives a mesh back.
+
     Args:
         path: the file. Its extension picks the reader.
         points: for a mesh, how many surface samples (default 10000); for an

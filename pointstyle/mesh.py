@@ -32,7 +32,8 @@ vertex order:
    ``igl.massmatrix``). After the run the displacement is scaled back (halved
    up to 10 times) if it flips a face (:func:`flipped_faces`) or adds a
    self-intersecting pair of faces (:func:`self_intersection_pairs`; a mesh
-   may come with some: pyvista's ant has 122, its legs through its body);
+   may come with some: pyvista's ant has 122, its legs through its body; those
+   may slide onto the neighbouring faces, :func:`new_self_intersections`);
    ``result.info["mesh"]`` records both counts before and after, the pairs
    added, the scale kept and watertightness.
 
@@ -52,7 +53,7 @@ from .cloud import PointCloud, precise_dtype
 from .errors import InputError, InputTypeError, NonFiniteError
 
 __all__ = ["Mesh", "MeshSamples", "is_mesh", "as_mesh", "sample_count", "vertex_normals", "smoothness_operator",
-           "laplacian_energy", "flipped_faces", "self_intersections", "self_intersection_pairs", "is_watertight", "MESH_KINDS"]
+           "laplacian_energy", "flipped_faces", "self_intersections", "self_intersection_pairs", "new_self_intersections", "is_watertight", "MESH_KINDS"]
 
 #: what ``result.mesh`` is, by what was passed in: a ``trimesh.Trimesh`` for a trimesh mesh or a path,
 #: an ``open3d.geometry.TriangleMesh`` for an open3d one, a :class:`Mesh` for a Mesh
@@ -473,6 +474,23 @@ def self_intersection_pairs(vertices: np.ndarray, faces: np.ndarray) -> set[tupl
         if igl.tri_tri_intersection_test_3d(t1[0:1], t1[1:2], t1[2:3], t2[0:1], t2[1:2], t2[2:3])[0]:
             found.add((int(min(a, b)), int(max(a, b))))
     return found
+
+
+def new_self_intersections(before: set[tuple[int, int]], after: set[tuple[int, int]], faces: np.ndarray
+                            ) -> set[tuple[int, int]]:
+    """The pairs of ``after`` that are new: not in ``before``, and not a pre-existing intersection
+    sliding on: a pair whose two faces both lie within one vertex ring of a face that was
+    intersecting already counts as the old intersection moved (a leg through a body moves its
+    intersection curve onto the next faces), anything else as added."""
+    fresh = after - before
+    if not fresh or not before:
+        return fresh
+    f = np.asarray(faces, dtype=np.int64)
+    touched = np.zeros(f.max() + 1, dtype=bool)
+    old = np.fromiter((k for pair in before for k in pair), dtype=np.int64)
+    touched[f[old].ravel()] = True
+    near = touched[f].any(1)  # faces sharing a vertex with an intersecting face
+    return {(a, b) for a, b in fresh if not (near[a] and near[b])}
 
 
 def is_watertight(vertices: np.ndarray, faces: np.ndarray) -> bool:

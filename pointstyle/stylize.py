@@ -131,7 +131,8 @@ def _stylize_mesh(content: Any, run: Any, mesh_samples: int, mesh_colours: str, 
         for _ in range(11):
             v1 = v0 + scale * offsets
             pairs1 = mesh_.self_intersection_pairs(v1, faces)
-            flips, added = mesh_.flipped_faces(v0, v1, faces), len(pairs1 - pairs0)
+            flips = mesh_.flipped_faces(v0, v1, faces)
+            added = len(mesh_.new_self_intersections(pairs0, pairs1, faces))
             if flips == 0 and added == 0:
                 break
             scale /= 2

@@ -126,9 +126,13 @@ class _MeshOffsets:
         self.S = _sparse(S, dtype)
         self.m = torch.from_numpy(m).to(dtype)
         self.raw = torch.zeros(len(v), 1, dtype=dtype, requires_grad=True)
+        # heights are 0.1 x the variable: a vertex gathers the gradients of every sample on its faces, and at
+        # gain 1 L-BFGS stalled on pyvista's ant (loss unchanged over 5 steps, colours frozen); 0.1 lets
+        # colours and heights both move (8.08 -> 7.39 in 8 steps there; 0.01 froze the heights instead)
+        self.gain = 0.1
 
     def vertex_displacement(self, limit: float) -> torch.Tensor:
-        return limit * torch.tanh(self.raw / limit) * self.normals
+        return limit * torch.tanh(self.raw * self.gain / limit) * self.normals
 
     def sample_displacement(self, d: torch.Tensor) -> torch.Tensor:
         return torch.sparse.mm(self.bary, d)
