@@ -31,10 +31,11 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import RESULTS, machine, write_json  # noqa: E402
 
-CASES = {  # mesh -> style
-    "ant": ("ant.ply", "demo_style.png"),
-    "airplane": ("airplane.ply", "skimage:coffee"),
-    "nut": ("nut.ply", "skimage:chelsea"),
+CASES = {  # name -> (mesh, style, offsets): colours with the default trained network; offsets with "patch"
+    "ant": ("ant.ply", "demo_style.png", False),
+    "airplane": ("airplane.ply", "skimage:coffee", False),
+    "nut-offsets": ("nut.ply", "skimage:chelsea", True),
+    "ant-offsets": ("ant.ply", "demo_style.png", True),
 }
 
 
@@ -63,13 +64,13 @@ def run_case(name: str, steps: int, samples: int, out: Path) -> dict:
     from pointstyle.losses import chamfer_hausdorff
     from pointstyle.render import save_png, sheet
 
-    mesh_file, style_spec = CASES[name]
+    mesh_file, style_spec, offsets = CASES[name]
     path = Path(os.path.dirname(pyvista.examples.__file__)) / mesh_file
     content = load_mesh(path)
     style = _style(style_spec)
     t = time.perf_counter()
-    r = ps.stylize(str(path), style, offsets=True, network="patch", steps=steps, mesh_samples=samples,
-                   progress=False, seed=0)
+    kw = {"offsets": True, "network": "patch"} if offsets else {}
+    r = ps.stylize(str(path), style, steps=steps, mesh_samples=samples, progress=False, seed=0, **kw)
     wall = time.perf_counter() - t
     info = r.info["mesh"]
     src = M.as_mesh(content, "content")
@@ -92,10 +93,20 @@ def run_case(name: str, steps: int, samples: int, out: Path) -> dict:
     img = sheet([("content", as_cloud(content, "content", 20000)), ("style", style), ("result samples", r.cloud),
                  ("result mesh (vertex colours)", mesh_view)], size=200,
                 caption=f"{mesh_file} (pyvista): {len(content.vertices)} vertices, {info['samples']} samples, "
-                        f"offsets, patch, {r.steps - 1} steps, {wall:.0f} s")
+                        f"{'offsets, patch' if offsets else 'colours, local'}, {r.steps - 1} steps, {wall:.0f} s")
     save_png(img, RESULTS / f"mesh_{name}.png", force=True)
     save_png(img, out / f"mesh_{name}.png", force=True)
-    return {"mesh": mesh_file, "style": style_spec, "vertices": len(content.vertices), "faces": len(content.faces),
+    if not offsets:  # colours only: the vertices do not move
+        wt = M.is_watertight(src.vertices, src.faces)
+        si = M.self_intersections(src.vertices, src.faces)
+        info = {**info, "flipped_faces": {"before": 0, "after": M.flipped_faces(src.vertices, res_mesh.vertices,
+                                                                                src.faces)},
+                "self_intersections": {"before": si, "after": M.self_intersections(res_mesh.vertices, src.faces),
+                                       "added": 0},
+                "watertight": {"before": wt, "after": M.is_watertight(res_mesh.vertices, res_mesh.faces)},
+                "offset_scale": None, "offset_max_over_diagonal": 0.0}
+    return {"mesh": mesh_file, "mode": "offsets, patch" if offsets else "colours, local",
+            "style": style_spec, "vertices": len(content.vertices), "faces": len(content.faces),
             "samples": info["samples"], "steps": r.steps - 1, "stop_reason": r.stop_reason, "wall_seconds": wall,
             "chamfer_rel": float(cd) / diag, "hausdorff_rel": float(hd) / diag,
             "flipped_faces": info["flipped_faces"], "self_intersections": info["self_intersections"],
@@ -108,23 +119,23 @@ def run_case(name: str, steps: int, samples: int, out: Path) -> dict:
 def to_markdown(rec: dict) -> str:
     lines = ["# Meshes in, meshes out (offsets)", "",
              f"`{rec['command']}` — {rec['machine'].get('processor') or ''} CPU, commit {rec['machine'].get('commit')}",
-             "", "pointstyle.stylize(mesh path, style, offsets=True, network='patch'); CD / HD: the result's samples "
+             "", "pointstyle.stylize(mesh path, style[, offsets=True, network='patch']); CD / HD: the result's samples "
              "to the content's over the diagonal; self-intersections: pairs of faces sharing no vertex that "
              "intersect (libigl tri_tri_intersection_test_3d); carry-back: mean |vertex-interpolated colour - "
              "sample colour| (0-1).", "",
-             "| mesh | V / F | samples | steps | s | CD/diag | HD/diag | max offset/diag | flipped (before→after) | "
+             "| case | mode | V / F | samples | steps | s | CD/diag | HD/diag | max offset/diag | flipped (before→after) | "
              "self-int. (before→after, added) | watertight | carry-back | PLY/GLB faces kept |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, r in rec["results"].items():
         si = r["self_intersections"]
         lines.append(
-            f"| {r['mesh']} | {r['vertices']} / {r['faces']} | {r['samples']} | {r['steps']} | {r['wall_seconds']:.0f} "
+            f"| {name} ({r['mesh']}, {r['style']}) | {r['mode']} | {r['vertices']} / {r['faces']} | {r['samples']} | {r['steps']} | {r['wall_seconds']:.0f} "
             f"| {r['chamfer_rel']:.4f} | {r['hausdorff_rel']:.4f} | {r['offset_max_over_diagonal']:.4f} | "
             f"{r['flipped_faces']['before']}→{r['flipped_faces']['after']} | {si['before']}→{si['after']}, "
             f"{si['added']} | {r['watertight']['before']}→{r['watertight']['after']} | "
             f"{r['carry_back_mean_abs']:.3f} | "
             f"{all(w['faces_equal'] for w in r['written'].values())} |")
-    lines += ["", "Sheets: " + ", ".join(f"`benchmarks/results/mesh_{n}.png`" for n in rec["results"]), ""]
+    lines += ["", "Sheets (content, style, result samples, result mesh resampled from its vertex colours): " + ", ".join(f"`benchmarks/results/mesh_{n}.png`" for n in rec["results"]), ""]
     return "\n".join(lines)
 
 
