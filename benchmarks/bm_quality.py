@@ -45,6 +45,10 @@ METHODS = {
     "patch": {"network": "patch"},
     "local-random": {"network": "local", "weights": "random"},
     "pointnet-mw": {"network": "pointnet-mw", "weights": "random"},
+    "vgg19-gram": {"network": "vgg19", "style_loss": "gram", "palette_weight": 1.0},
+    "vgg19-swd": {"network": "vgg19", "style_loss": "swd"},
+    "vgg19-gram+swd": {"network": "vgg19", "style_loss": "gram+swd"},
+    "unwrap-equirect": {"method": "unwrap-equirect"},
 }
 
 
@@ -52,6 +56,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--steps", type=int, default=None)
+    ap.add_argument("--methods", default=None, help="comma-separated subset of the methods")
+    ap.add_argument("--pairs", default=None, help="comma-separated subset of the pairs")
+    ap.add_argument("--tag", default="", help="suffix of the output files")
     args = ap.parse_args()
     import pointstyle as ps
     from pointstyle import geometry, metrics
@@ -59,18 +66,22 @@ def main() -> None:
     from pointstyle.baselines import reinhard
     from pointstyle.render import save_png, sheet
     from pointstyle import StyleConfig
-    from pointstyle.prepare import normalise_cloud, prepare_style, sampling_regularity
+    from pointstyle.prepare import is_flat, normalise_cloud, prepare_style, sampling_regularity
 
     steps = args.steps or (30 if args.quick else StyleConfig().steps)
     rows = []
-    for name, content, style in pairs(PAIR_NAMES[:1] if args.quick else PAIR_NAMES):
+    methods = {k: v for k, v in METHODS.items() if args.methods is None or k in args.methods.split(",")}
+    names = args.pairs.split(",") if args.pairs else (PAIR_NAMES[:1] if args.quick else PAIR_NAMES)
+    for name, content, style in pairs(names):
         c_n, _, _ = normalise_cloud(content, torch.float64)
         h = geometry.point_spacing(c_n.xyz)
         scale = StyleConfig().style_scale
         s_n = prepare_style(style, h, scale, StyleConfig().max_style_points, 0, sampling_regularity(c_n.xyz))
         columns = [("content", content), ("style", style)]
         results = {}
-        for method, kw in METHODS.items():
+        for method, kw in methods.items():
+            if kw.get("method", "").startswith("unwrap") and not is_flat(style):
+                continue  # the unwrap routes need an image style
             t0 = time.perf_counter()
             r = ps.stylize(content, style, steps=steps, progress=False, **kw)
             results[method] = (r.cloud, time.perf_counter() - t0, r)
@@ -83,7 +94,8 @@ def main() -> None:
                    "steps": None if r is None else r.steps - 1,
                    "network_init": None if r is None else r.info["network_init"],
                    **{k: m[k] for k in ("palette", "palette_content", "palette_ratio", "pattern",
-                                        "pattern_content", "texture", "texture_content", "texture_ratio")},
+                                        "pattern_content", "texture", "texture_content", "texture_ratio",
+                                        "structure", "structure_content", "structure_ratio")},
                    "variogram_result": m["variogram_result"], "variogram_style": m["variogram_style"],
                    "lags": m["lags"]}
             rows.append(row)
@@ -91,14 +103,15 @@ def main() -> None:
                   f"(content {row['pattern_content']:.3f}) texture={row['texture']:.2f} "
                   f"(content {row['texture_content']:.2f}) {seconds:.1f}s", flush=True)
             columns.append((f"{method} ({seconds:.0f} s)", cloud))
-        save_png(sheet(columns, size=256), RESULTS / f"quality_{name}{'_quick' if args.quick else ''}.png")
-    tag = "_quick" if args.quick else ""
-    write_json(f"quality{tag}.json", {"machine": machine(), "steps": steps, "rows": rows})
-    lines = ["| pair | method | palette ratio (<= 0.5 wanted) | pattern distance (content's) "
-             "| texture distance, Lab (content's) | texture ratio | s |",
-             "|---|---|---|---|---|---|---|"]
+        save_png(sheet(columns, size=256), RESULTS / f"quality_{name}{'_quick' if args.quick else ''}{args.tag}.png")
+    tag = ("_quick" if args.quick else "") + args.tag
+    write_json(f"quality{tag}.json", {"machine": machine(), "steps": steps, "points": 8000, "rows": rows})
+    lines = ["| pair | method | palette ratio (<= 0.5 wanted) | structure (content's) | structure ratio "
+             "| pattern distance (content's) | texture distance, Lab (content's) | texture ratio | s |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['pair']} | {r['method']} | {r['palette_ratio']:.3f} | {r['pattern']:.3f} "
+        lines.append(f"| {r['pair']} | {r['method']} | {r['palette_ratio']:.3f} | {r['structure']:.1f} "
+                     f"({r['structure_content']:.1f}) | {r['structure_ratio']:.3f} | {r['pattern']:.3f} "
                      f"({r['pattern_content']:.3f}) | {r['texture']:.2f} ({r['texture_content']:.2f}) "
                      f"| {r['texture_ratio']:.3f} | {r['seconds']:.1f} |")
     (RESULTS / f"quality{tag}.md").write_text("\n".join(lines) + "\n")

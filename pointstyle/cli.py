@@ -94,6 +94,7 @@ def _write_json(data: dict, path: Path, force: bool = True, what: str = "output"
 
 def _config_from_args(args: argparse.Namespace):
     from .config import StyleConfig
+    from .errors import ConfigError
 
     kw = {"steps": args.steps, "seed": args.seed, "offsets": args.offsets, "progress": not args.quiet}
     if getattr(args, "texture", False):
@@ -110,6 +111,18 @@ def _config_from_args(args: argparse.Namespace):
         kw["layers"] = [x.strip() for x in args.layers.split(",") if x.strip()]
     if getattr(args, "content_weight", None) is not None:
         kw["content_weight"] = args.content_weight
+    if getattr(args, "palette_weight", None) is not None:
+        kw["palette_weight"] = args.palette_weight
+    direction = getattr(args, "direction", None)
+    if direction is not None:
+        parts = [x.strip() for x in direction.split(",")]
+        if len(parts) == 3:
+            try:
+                direction = tuple(float(x) for x in parts)
+            except ValueError:
+                raise ConfigError(f"--direction must be x, y, z (optionally signed) or X,Y,Z; got {args.direction!r}") \
+                    from None
+        kw["direction"] = direction
     return StyleConfig(**kw)
 
 
@@ -352,16 +365,26 @@ def _add_style_options(p: argparse.ArgumentParser, steps_default: int) -> None:
     p.add_argument("--style-scale", type=float, default=None,
                    help="size of the style pattern on the surface (style diagonal / content diagonal)")
     p.add_argument("--offsets", action="store_true", help="also optimise per-point offsets")
-    p.add_argument("--method", default="pointstyle",
-                   help="pointstyle (default) or a baseline: reinhard, mazeika, psnet, unwrap-equirect, unwrap-tsne")
-    p.add_argument("--network", default=None, help="network name (see pointstyle.networks.available())")
+    from . import methods, networks
+    from .config import LOSSES
+
+    p.add_argument("--method", default="pointstyle", metavar="NAME",
+                   help="a registered method (pointstyle.methods): " + methods.describe())
+    p.add_argument("--network", default=None, metavar="NAME",
+                   help=f"pointstyle's feature network: {', '.join(networks.available())} (default local)")
     p.add_argument("--weights", default=None, choices=["random", "trained"],
                    help="the network's weights: trained (default where the network has them) or seeded random")
     p.add_argument("--weights-dir", dest="weights_dir", default=None,
                    help="folder of trained weights (from `pointstyle networks train NAME --out DIR`)")
     p.add_argument("--random-weights", dest="random_weights", action="store_true",
                    help="the same architecture untrained (seeded random weights), for ablations")
-    p.add_argument("--style-loss", dest="style_loss", default=None, help="gram, swd or nnfm")
+    p.add_argument("--style-loss", dest="style_loss", default=None, metavar="LOSS",
+                   help=f"loss between feature sets at each tap: {', '.join(LOSSES)} (default swd)")
+    p.add_argument("--palette-weight", dest="palette_weight", type=float, default=None,
+                   help="weight of the palette term (default 16)")
+    p.add_argument("--direction", default=None,
+                   help="where the style's up points on the surface: x, y, z (optionally -x ...) or X,Y,Z "
+                        "(default: +z)")
     p.add_argument("--optimizer", default=None, help="lbfgs or adam")
     p.add_argument("--layers", default=None, help="comma-separated taps to match")
     p.add_argument("--content-weight", dest="content_weight", type=float, default=None)

@@ -23,11 +23,7 @@ def _one_torch_thread():
     yield
 
 
-def sphere_points(n: int, seed: int = 0) -> np.ndarray:
-    """``n`` points uniformly at random on the unit sphere (float64)."""
-    rng = np.random.default_rng(seed)
-    x = rng.normal(size=(n, 3))
-    return x / np.linalg.norm(x, axis=1, keepdims=True)
+from pointsets import sphere_points  # noqa: E402
 
 
 def make_sphere(n: int = 600, *, seed: int = 0, dtype: torch.dtype = torch.float32) -> PointCloud:

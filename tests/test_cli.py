@@ -382,3 +382,27 @@ def test_user_errors_print_one_line_and_exit_2(tmp_path, inputs, capsys, monkeyp
     monkeypatch.setenv("POINTSTYLE_TRACEBACK", "1")
     assert main(["render", str(content), "-o", str(tmp_path / "r.png")]) == 2
     assert "Traceback" in capsys.readouterr().err
+
+
+def test_cli_direction_and_palette_weight_reach_the_config(tmp_path):
+    from pointstyle.cli import _config_from_args, build_parser
+
+    args = build_parser().parse_args(["transfer", "c.ply", "s.png", "-o", str(tmp_path / "o.ply"),
+                                      "--direction", "x", "--palette-weight", "2", "--network", "vgg19"])
+    cfg = _config_from_args(args)
+    assert cfg.direction == "x" and cfg.palette_weight == 2.0 and cfg.network == "vgg19"
+    args = build_parser().parse_args(["transfer", "c.ply", "s.png", "-o", str(tmp_path / "o.ply"),
+                                      "--direction", "0,1,1"])
+    assert _config_from_args(args).direction == (0.0, 1.0, 1.0)
+    assert main(["transfer", "c.ply", "s.png", "-o", str(tmp_path / "o.ply"), "--direction", "up"]) == 2
+    assert not (tmp_path / "o.ply").exists()
+
+
+def test_cli_help_lists_the_registered_methods_and_losses(capsys):
+    from pointstyle import methods
+    from pointstyle.config import LOSSES
+
+    with pytest.raises(SystemExit):
+        main(["transfer", "--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    assert all(m in out for m in methods.available()) and all(loss in out for loss in LOSSES)

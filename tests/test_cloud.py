@@ -351,7 +351,7 @@ def test_far_clouds_from_open3d_and_trimesh_keep_float64(offset):
     import open3d as o3d
     import trimesh
 
-    from conftest import sphere_points
+    from pointsets import sphere_points
 
     x = sphere_points(200) + offset
     c = PointCloud.from_open3d(o3d.geometry.PointCloud(o3d.utility.Vector3dVector(x)))

@@ -365,7 +365,7 @@ def _ply_with_colours(path: Path, xyz: np.ndarray, rgb: np.ndarray, colour_type:
 @pytest.mark.parametrize("colour_type", ["float", "double"])
 def test_ply_float_colours_in_0_1_are_read_right(tmp_path, binary, colour_type):
     """open3d divides every colour property by 255, so 0-1 float colours came back almost black."""
-    from conftest import sphere_points
+    from pointsets import sphere_points
 
     xyz = sphere_points(60)
     rgb = np.random.default_rng(1).random((60, 3))
@@ -376,7 +376,7 @@ def test_ply_float_colours_in_0_1_are_read_right(tmp_path, binary, colour_type):
 
 @pytest.mark.parametrize("colour_type, scale", [("float", 255.0), ("uchar", 255.0), ("ushort", 65535.0)])
 def test_ply_colours_in_0_255_and_16_bit(tmp_path, colour_type, scale):
-    from conftest import sphere_points
+    from pointsets import sphere_points
 
     xyz = sphere_points(60)
     rgb = np.random.default_rng(2).random((60, 3))
@@ -386,7 +386,7 @@ def test_ply_colours_in_0_255_and_16_bit(tmp_path, colour_type, scale):
 
 
 def test_float_colour_ply_as_a_style_is_not_black(tmp_path):
-    from conftest import sphere_points
+    from pointsets import sphere_points
 
     xyz = sphere_points(80)
     p = _ply_with_colours(tmp_path / "s.ply", xyz, np.tile([0.9, 0.6, 0.3], (80, 1)), "float")
@@ -545,7 +545,7 @@ def test_coincident_points_are_refused_naming_the_file(tmp_path):
 @pytest.mark.parametrize("offset", [1e6, 1e9])
 def test_far_coordinates_round_trip_exactly(tmp_path, offset):
     """A unit sphere offset by 1e6 / 1e9 is kept in float64: not moved, not collapsed to one point."""
-    from conftest import sphere_points
+    from pointsets import sphere_points
 
     from pointstyle import geometry
 

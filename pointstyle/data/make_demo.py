@@ -67,7 +67,7 @@ def demo_style(size: int = 256, seed: int = 0) -> np.ndarray:
     return np.round(img.clip(0, 1) * 255).astype(np.uint8)
 
 
-def bricks_image(size: int = 256, *, brick: tuple[int, int] = (48, 20), mortar: int = 3, seed: int = 0
+def bricks_image(size: int = 256, *, brick: tuple[int, int] = (32, 14), mortar: int = 3, seed: int = 0
                  ) -> np.ndarray:
     """A regular brick wall: courses of red-brown bricks (each its own shade, a little grain),
     every other course offset by half a brick, light mortar lines between them.
