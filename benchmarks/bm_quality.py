@@ -45,9 +45,8 @@ METHODS = {
     "patch": {"network": "patch"},
     "local-random": {"network": "local", "weights": "random"},
     "pointnet-mw": {"network": "pointnet-mw", "weights": "random"},
-    "vgg19-gram": {"network": "vgg19", "style_loss": "gram", "palette_weight": 1.0},
+    "vgg19-gram": {"network": "vgg19", "style_loss": "gram"},
     "vgg19-swd": {"network": "vgg19", "style_loss": "swd"},
-    "vgg19-gram+swd": {"network": "vgg19", "style_loss": "gram+swd"},
     "unwrap-equirect": {"method": "unwrap-equirect"},
 }
 

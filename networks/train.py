@@ -230,13 +230,9 @@ def _score(net: TapNetwork, heads: Heads, items: Sequence[Prepared], taps: Seque
 
 # ---------------------------------------------------------------------------- saving
 def _atomic_write(path: Path, blob: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        tmp.write_bytes(blob)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    from ..files import write_with
+
+    write_with(lambda tmp: tmp.write_bytes(blob), path, force=True)  # the caller checked force already
 
 
 def _state_bytes(module: nn.Module) -> bytes:

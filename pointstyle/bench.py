@@ -60,6 +60,7 @@ COLLAPSE_BOUND = 1.0
 POINTSTYLE_VARIANTS: dict[str, dict[str, Any]] = {
     "pointstyle": {},
     "pointstyle-gram": {"style_loss": "gram", "palette_weight": 1.0},
+    "pointstyle-vgg19": {"network": "vgg19", "style_loss": "gram"},
     "pointstyle-patch": {"network": "patch"},
     "pointstyle-local-random": {"network": "local", "weights": "random"},
     # with free offsets the weight-free pyramid converges faster than the trained network, whose
@@ -116,7 +117,8 @@ class Suite:
 SUITES: dict[str, Suite] = {
     "quick": Suite(
         pairs=("blob-stripes", "ant-chelsea", "torus-cells"), sizes=(3000,), steps=60,
-        methods=("pointstyle", "pointstyle-gram", "pointstyle-patch", "reinhard", "psnet", "mazeika-xyz",
+        methods=("pointstyle", "pointstyle-gram", "pointstyle-vgg19", "pointstyle-patch", "reinhard", "psnet",
+                 "mazeika-xyz",
                  "mazeika-rgb", "unwrap-equirect", "unwrap-tsne"),
         scaling_pair="blob-stripes", scaling_sizes=(10_000, 30_000),
         scaling_methods=("pointstyle", "reinhard", "mazeika-xyz", "unwrap-equirect"), scaling_steps=10,
