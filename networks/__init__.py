@@ -44,6 +44,7 @@ from typing import Any, Callable, Union
 
 import torch
 
+from ..errors import ConfigError
 from .base import TapNetwork
 from .local import LocalNet, TangentConv, kernel_points
 from .patch import PatchNet
@@ -51,7 +52,7 @@ from .pointnet import PointNetMW
 from .vgg19 import VGG19Net
 
 __all__ = ["TapNetwork", "LocalNet", "TangentConv", "PointNetMW", "PatchNet", "VGG19Net", "kernel_points", "available", "load",
-           "trainable", "card", "read_weights"]
+           "trainable", "card", "read_weights", "default_loss"]
 
 _REGISTRY: dict[str, Callable[..., TapNetwork]] = {
     "local": LocalNet,
@@ -67,6 +68,13 @@ _PRETRAINED = {"vgg19"}
 def available() -> list[str]:
     """Names of the registered networks."""
     return sorted(_REGISTRY)
+
+
+def default_loss(name: str) -> str:
+    """The style loss network ``name`` is used with by default (its class's ``default_loss``)."""
+    if name not in _REGISTRY:
+        raise ConfigError(f"network must be one of {available()}, got {name!r}")
+    return getattr(_REGISTRY[name], "default_loss", "swd")
 
 
 def trainable() -> list[str]:

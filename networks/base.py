@@ -37,6 +37,7 @@ class TapNetwork(nn.Module, abc.ABC):
         weights_sha256: hash of the trained weights loaded, else ``None``.
         config: the architecture's arguments (recorded with every result).
         moves_positions: whether gradients reach ``xyz`` (offsets need it).
+        default_loss: the style loss used when ``StyleConfig.style_loss`` is ``None``.
         reads_style_grid: the network reads an image style on its own pixel grid
             (one stencil step = one style pixel at ``style_scale``) rather than
             resampled to the content's spacing and sampling pattern.
@@ -49,6 +50,7 @@ class TapNetwork(nn.Module, abc.ABC):
     weights_sha256: Optional[str] = None
     config: dict = {}
     moves_positions: bool = True
+    default_loss: str = "swd"
     reads_style_grid: bool = False
 
     def per_point_taps(self) -> tuple[str, ...]:

@@ -227,6 +227,8 @@ class VGG19Net(TapNetwork):
     #: colours only: positions, normals and frames are fixed by prepare (offsets are refused)
     moves_positions = False
     reads_style_grid = True
+    #: Gatys' loss: measured best with this network on the regular styles (benchmarks/README.md)
+    default_loss = "gram"
 
     def __init__(self, pooling: str = "avg", *, last: str = "relu4_1", k: int = 16, seed: int = 0) -> None:
         super().__init__()

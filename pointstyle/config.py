@@ -76,8 +76,9 @@ class StyleConfig:
     every tap it names must be one of the matched taps) or a sequence aligned with ``layers`` (which
     must then be given). ``None``: every tap weighs 1. The style term is
     ``style_weight * sum_tap layer_weight[tap] * loss_tap``."""
-    style_loss: Loss = "swd"
-    """Loss between result and style features at each tap: ``"swd"`` (sliced Wasserstein: the whole
+    style_loss: Optional[Loss] = None
+    """Loss between result and style features at each tap; ``None``: the network's own default
+    (``"gram"`` for ``vgg19``, as Gatys; ``"swd"`` for the point networks). ``"swd"`` (sliced Wasserstein: the whole
     feature distribution, Heitz et al. 2021; best on photographs), ``"gram"`` (Gatys: Gram matrices;
     best on regular periodic patterns such as stripes, use it with ``palette_weight=1``),
     ``"gram+swd"`` (both), ``"nnfm"`` (nearest-neighbour feature matching), or the losses of
@@ -193,7 +194,7 @@ class StyleConfig:
         choice("optimizer", get_args(Optimizer))
         choice("network", tuple(networks.available()))
         choice("weights", (None,) + get_args(Weights))
-        choice("style_loss", LOSSES)
+        choice("style_loss", (None,) + LOSSES)
         choice("content_loss", CONTENT_LOSSES)
         choice("dtype", get_args(DType))
         choice("mesh_colours", get_args(MeshColours))
@@ -284,6 +285,12 @@ class StyleConfig:
         if unknown:
             raise UnknownSettingError(f"StyleConfig has no field(s) {sorted(unknown)}")
         return dataclasses.replace(self, **changes)
+
+    def resolved_style_loss(self) -> str:
+        """``style_loss``, with ``None`` read as the network's default (:attr:`TapNetwork.default_loss`)."""
+        from . import networks
+
+        return self.style_loss if self.style_loss is not None else networks.default_loss(self.network)
 
     def resolved_weights(self) -> str:
         """``weights``, with ``None`` read as ``"trained"`` for a network that has weights."""

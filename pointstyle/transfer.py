@@ -231,6 +231,7 @@ def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface: 
         raise ConfigError(f"offsets=True needs a network whose features answer to positions; {cfg.network!r} "
                           "reads colours only")
     layers = net.style_layers(cfg.layers)
+    style_loss = cfg.resolved_style_loss()
     per_point = net.per_point_taps()
     content_layer = cfg.content_layer or per_point[-1]
     if content_layer not in net.taps:
@@ -256,7 +257,7 @@ def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface: 
         f_c = net(c.xyz, c.normals, c.rgb, nb_c)
 
     def make_terms(round_: int) -> tuple[dict[str, torch.nn.Module], Optional[torch.nn.Module]]:
-        st = {name: style_term(cfg.style_loss, f_s[name], cfg, round_, len(f_c[name])) for name in layers}
+        st = {name: style_term(style_loss, f_s[name], cfg, round_, len(f_c[name])) for name in layers}
         pal = style_term("swd", s.rgb, cfg, round_, len(c)) if cfg.palette_weight > 0 else None
         return st, pal
 
@@ -318,7 +319,7 @@ def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface: 
         # new random slices every resample_every steps (L-BFGS): the sliced Wasserstein
         # estimate stays unbiased over the run; the optimiser restarts on the new objective
         nonlocal style_terms, palette
-        if not (cfg.optimizer == "lbfgs" and "swd" in cfg.style_loss and cfg.resample_every
+        if not (cfg.optimizer == "lbfgs" and "swd" in style_loss and cfg.resample_every
                 and step % cfg.resample_every == 0):
             return False
         state["round"] += 1
@@ -369,6 +370,7 @@ def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface: 
         "network_config": net.config,
         "weights_sha256": net.weights_sha256,
         "layers": layers,
+        "style_loss": style_loss,
         "layer_weights": tap_weights,
         "content_layer": content_layer,
         "optimizer_resets": run.resets,

@@ -396,3 +396,12 @@ def test_direction_turns_the_frames(sphere):
             f[d] = net(sphere.xyz, sphere.normals, sphere.rgb, nb)["conv1"]
     assert not torch.allclose(f["z"], f["x"], atol=1e-4)
     assert StyleConfig(direction=[0, 0, 2]).direction == (0.0, 0.0, 2.0)
+
+
+def test_style_loss_none_is_the_networks_own(sphere, style_image):
+    assert StyleConfig().style_loss is None
+    assert StyleConfig(network="vgg19").resolved_style_loss() == "gram"
+    assert StyleConfig(network="local").resolved_style_loss() == "swd"
+    assert StyleConfig(network="vgg19", style_loss="swd").resolved_style_loss() == "swd"
+    res = stylize(sphere, style_image, network="vgg19", steps=1, progress=False)
+    assert res.info["style_loss"] == "gram"
