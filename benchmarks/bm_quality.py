@@ -1,15 +1,17 @@
-"""Quality: palette and pattern of each method on content/style pairs.
+"""Quality: palette and structure of each method on content/style pairs.
 
-    python benchmarks/bm_quality.py            # 4 pairs x 6 methods (about 15 minutes here)
+    python benchmarks/bm_quality.py            # 6 pairs x 9 methods (about 30 minutes here)
     python benchmarks/bm_quality.py --quick    # 1 pair, 30 steps
+    python benchmarks/bm_quality.py --methods vgg19-gram,local --pairs capsule-bricks --tag _x
 
 For each pair the content is a smooth-coloured shape and the style a textured
-image (``pointstyle.bench.pairs``). Methods: pointstyle's default (the
-tangent-frame ``local`` network with the library's trained weights + sliced
-Wasserstein + palette term), the same with Gram losses, the weight-free
-oriented ``patch`` pyramid, the ``local`` network with random weights, the
-Mazeika-Whitehead ``pointnet-mw`` with random weights, and a plain Lab
-mean/std (Reinhard) recolour. Metrics (``pointstyle.metrics``, no network):
+image or cloud (``pointstyle.bench.pairs``). Methods: pointstyle's default
+(``vgg19`` on the surface, Gram + palette term), ``vgg19`` with sliced
+Wasserstein, the library's trained ``local`` network (sliced Wasserstein: the
+default before ``vgg19``; and with Gram), the weight-free oriented ``patch``
+pyramid, ``local`` with random weights, the Mazeika-Whitehead ``pointnet-mw``
+with random weights, Visser's equirectangular unwrap + Gatys VGG19 (image styles
+only) and a plain Lab mean/std (Reinhard) recolour. Metrics (``pointstyle.metrics``, no network):
 
 - ``palette_ratio``: Lab sliced-Wasserstein distance result -> style over
   content -> style (lower is better; the bar is 0.5);
@@ -20,7 +22,11 @@ mean/std (Reinhard) recolour. Metrics (``pointstyle.metrics``, no network):
   well as in the right ones;
 - ``texture``: palette-aware multi-scale local colour statistics (Lab mean and
   standard deviation in balls of 1-16 spacings, sliced W2 against the style's),
-  Lab units (lower is better); ``texture_ratio`` divides by the content's.
+  Lab units (lower is better); ``texture_ratio`` divides by the content's;
+- ``structure``: bidirectional nearest-neighbour distance of rotation-normalised
+  Lab patches at 1, 2 and 4 spacings (``pointstyle.metrics.structure``; the
+  measure that passed the calibration, ``bm_calibration.py``), Lab units (lower
+  is better); ``structure_ratio`` divides by the content's.
 
 Writes ``benchmarks/results/quality.json``, ``quality.md`` and one sheet PNG
 per pair (``quality_<pair>.png``) with every method from two views.
@@ -40,13 +46,13 @@ from common import RESULTS, machine, write_json  # noqa: E402
 
 
 METHODS = {
-    "pointstyle": {},
-    "pointstyle-gram": {"style_loss": "gram", "palette_weight": 1.0},
+    "vgg19-gram": {},  # the default: vgg19 on the surface, Gram + palette 16
+    "vgg19-swd": {"network": "vgg19", "style_loss": "swd"},
+    "local": {"network": "local"},  # the library's trained point network, SWD (the default before vgg19)
+    "local-gram": {"network": "local", "style_loss": "gram", "palette_weight": 1.0},
     "patch": {"network": "patch"},
     "local-random": {"network": "local", "weights": "random"},
     "pointnet-mw": {"network": "pointnet-mw", "weights": "random"},
-    "vgg19-gram": {"network": "vgg19", "style_loss": "gram"},
-    "vgg19-swd": {"network": "vgg19", "style_loss": "swd"},
     "unwrap-equirect": {"method": "unwrap-equirect"},
 }
 

@@ -58,15 +58,16 @@ COLLAPSE_BOUND = 1.0
 
 #: pointstyle's own variants in the suite (StyleConfig fields)
 POINTSTYLE_VARIANTS: dict[str, dict[str, Any]] = {
-    "pointstyle": {},
-    "pointstyle-gram": {"style_loss": "gram", "palette_weight": 1.0},
-    "pointstyle-vgg19": {"network": "vgg19", "style_loss": "gram"},
+    "pointstyle": {},  # the default: vgg19 on the surface, Gram + palette
+    "pointstyle-vgg19-swd": {"network": "vgg19", "style_loss": "swd"},
+    "pointstyle-local": {"network": "local"},  # the library's trained point network, sliced Wasserstein
+    "pointstyle-gram": {"network": "local", "style_loss": "gram", "palette_weight": 1.0},
     "pointstyle-patch": {"network": "patch"},
     "pointstyle-local-random": {"network": "local", "weights": "random"},
     # with free offsets the weight-free pyramid converges faster than the trained network, whose
     # features also answer to the geometry (README, "Networks the library trains")
     "pointstyle-offsets": {"offsets": True, "network": "patch"},
-    "pointstyle-offsets-local": {"offsets": True},
+    "pointstyle-offsets-local": {"offsets": True, "network": "local"},
 }
 #: baselines run in more than one setting (the others run with their defaults)
 BASELINE_VARIANTS: dict[str, dict[str, dict[str, Any]]] = {
@@ -117,19 +118,22 @@ class Suite:
 SUITES: dict[str, Suite] = {
     "quick": Suite(
         pairs=("blob-stripes", "ant-chelsea", "torus-cells"), sizes=(3000,), steps=60,
-        methods=("pointstyle", "pointstyle-gram", "pointstyle-vgg19", "pointstyle-patch", "reinhard", "psnet",
+        methods=("pointstyle", "pointstyle-local", "pointstyle-gram", "pointstyle-patch", "reinhard", "psnet",
                  "mazeika-xyz",
                  "mazeika-rgb", "unwrap-equirect", "unwrap-tsne"),
         scaling_pair="blob-stripes", scaling_sizes=(10_000, 30_000),
-        scaling_methods=("pointstyle", "reinhard", "mazeika-xyz", "unwrap-equirect"), scaling_steps=10,
+        scaling_methods=("pointstyle", "pointstyle-local", "reinhard", "mazeika-xyz", "unwrap-equirect"),
+        scaling_steps=10,
         stability_pair="blob-stripes", stability_points=1500,
-        stability_methods=("pointstyle", "reinhard", "mazeika-xyz", "mazeika-rgb"), seeds=10, timeout_s=120.0),
+        stability_methods=("pointstyle", "pointstyle-local", "reinhard", "mazeika-xyz", "mazeika-rgb"), seeds=10,
+        timeout_s=120.0),
     "full": Suite(
         pairs=("blob-stripes", "blob-coffee", "torus-ihc", "ant-chelsea", "torus-cells"), sizes=(4000, 16000),
         steps=150,
         methods=tuple(METHODS),
         scaling_pair="blob-stripes", scaling_sizes=(10_000, 30_000, 100_000, 300_000, 1_000_000),
-        scaling_methods=("pointstyle", "reinhard", "psnet", "mazeika-xyz", "unwrap-equirect", "unwrap-tsne"),
+        scaling_methods=("pointstyle", "pointstyle-local", "reinhard", "psnet", "mazeika-xyz", "unwrap-equirect",
+                         "unwrap-tsne"),
         scaling_steps=10,
         stability_pair="blob-stripes", stability_points=4000,
         stability_methods=("pointstyle", "pointstyle-gram", "pointstyle-offsets", "reinhard", "psnet",

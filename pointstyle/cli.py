@@ -147,7 +147,7 @@ def _run_transfer(content, style, cfg, output: Path, render_path: Optional[Path]
     if render_path is not None:  # rendered before anything is written: a failure leaves no outputs
         if method == "pointstyle":
             init = result.info["network_init"]
-            what = f"{cfg.network} ({'weight-free' if init == 'none' else init + ' weights'}), {result.info.get('style_loss', cfg.style_loss)}"
+            what = f"{result.config.network} ({'weight-free' if init == 'none' else init + ' weights'}), {result.info.get('style_loss', cfg.style_loss)}"
         else:
             what = f"baseline {method}"
         img = sheet([("content", content), ("style", style), ("result", result.cloud)],

@@ -218,6 +218,8 @@ def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface: 
     """
     from . import networks
 
+    if cfg.network is None:  # the default: vgg19 for an image style, local for a cloud style
+        cfg = cfg.replace(network=cfg.resolved_network(image_style=is_flat(style)))
     dtype = torch.float64 if cfg.dtype == "float64" else torch.float32
     t_setup = time.perf_counter()
     torch.manual_seed(cfg.seed)
