@@ -428,7 +428,8 @@ def _load_cloud(p: Path) -> PointCloud:
     return PointCloud.create(xyz, normals, rgb, dtype=precise_dtype(xyz))
 
 
-def _load_mesh(p: Path, points: Optional[int], seed: int) -> PointCloud:
+def _read_trimesh(p: Path) -> Any:
+    """``trimesh.load`` of a mesh file (faces and vertex order kept), its failures as clear errors."""
     import trimesh
 
     try:
@@ -436,10 +437,14 @@ def _load_mesh(p: Path, points: Optional[int], seed: int) -> PointCloud:
     except Exception as exc:  # trimesh raises many kinds on malformed files
         raise FileFormatError(f"{p}: cannot read mesh ({type(exc).__name__}: {exc})") from exc
     if not isinstance(geom, trimesh.Trimesh) or len(geom.faces) == 0:
-        raise FileFormatError(f"{p}: no triangles could be read")
+        raise FileFormatError(f"{p}: no triangles could be read (a mesh file needs faces)")
     if not np.isfinite(np.asarray(geom.vertices)).all():
         raise NonFiniteError(f"{p}: the mesh has NaN or infinite vertex coordinates")
-    return PointCloud.from_trimesh(geom, points, seed=seed)
+    return geom
+
+
+def _load_mesh(p: Path, points: Optional[int], seed: int) -> PointCloud:
+    return PointCloud.from_trimesh(_read_trimesh(p), points, seed=seed)
 
 
 # ---------------------------------------------------------------------------- meshes, kept as meshes
@@ -452,8 +457,6 @@ def load_mesh(path: PathLike) -> Any:
         InputFileNotFoundError, FileFormatError: as :func:`load`; also a file with no triangles.
         NonFiniteError: NaN or infinite vertex coordinates.
     """
-    import trimesh
-
     p = Path(path)
     if not p.exists():
         raise InputFileNotFoundError(f"{p}: no such file")
@@ -467,14 +470,7 @@ def load_mesh(path: PathLike) -> Any:
         raise FileFormatError(f"{p}: the file is empty (0 bytes)")
     if ext == ".ply":
         _ply_header(p)  # a clear error for a file that is not PLY
-    try:
-        geom = trimesh.load(str(p), force="mesh", process=False)
-    except Exception as exc:  # trimesh raises many kinds on malformed files
-        raise FileFormatError(f"{p}: cannot read mesh ({type(exc).__name__}: {exc})") from exc
-    if not isinstance(geom, trimesh.Trimesh) or len(geom.faces) == 0:
-        raise FileFormatError(f"{p}: no triangles could be read (a mesh file needs faces)")
-    if not np.isfinite(np.asarray(geom.vertices)).all():
-        raise NonFiniteError(f"{p}: the mesh has NaN or infinite vertex coordinates")
+    geom = _read_trimesh(p)
     if ext == ".off":
         rgb = _coff_colours(p, len(geom.vertices))
         if rgb is not None:
