@@ -8,7 +8,7 @@ sphere sampled uniformly (seeded), ``net.prepare`` timed apart, then one step
 ``stylize(style_loss="gram")`` uses it) at the network's ``default_layers``
 against fixed random-colour targets, in float32, timed with
 ``torch.utils.benchmark`` (median and IQR). Both poolings (``avg``, the
-default, and ``max``), and today's default network (``local``, trained
+default, and ``max``), and the previous default network (``local``, trained
 weights, its default layers) beside them. A ``torch.profiler`` pass splits an
 ``avg`` step into dense matmuls, sparse stencil products, pooling and the
 rest. Peak memory is the process's ``VmHWM`` (resident high-water mark) after
@@ -140,7 +140,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sizes", type=int, nargs="+", default=[10_000, 100_000])
     ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--no-local", action="store_true", help="skip today's default network")
+    ap.add_argument("--no-local", action="store_true", help="skip the local network")
     ap.add_argument("--worker", type=int, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker is not None:
@@ -173,7 +173,7 @@ def main() -> None:
              f"{load_before[0]:.1f} before, {load_after[0]:.1f} after (a 2-core machine shared with other jobs: "
              "times are upper bounds).", "",
              "| points | levels | prepare s | s/step avg pool (default) | s/step max pool | peak GiB (before steps) | "
-             "s/step `local` (today's default) |",
+             "s/step `local` (the previous default) |",
              "|---|---|---|---|---|---|---|"]
     for r in rows:
         mx, av, lo = r["max"], r["avg"], r.get("local")

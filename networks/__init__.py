@@ -52,7 +52,7 @@ from .pointnet import PointNetMW
 from .vgg19 import VGG19Net
 
 __all__ = ["TapNetwork", "LocalNet", "TangentConv", "PointNetMW", "PatchNet", "VGG19Net", "kernel_points", "available", "load",
-           "trainable", "card", "read_weights", "default_loss"]
+           "trainable", "card", "read_weights", "default_loss", "thread_deterministic"]
 
 _REGISTRY: dict[str, Callable[..., TapNetwork]] = {
     "local": LocalNet,
@@ -75,6 +75,14 @@ def default_loss(name: str) -> str:
     if name not in _REGISTRY:
         raise ConfigError(f"network must be one of {available()}, got {name!r}")
     return getattr(_REGISTRY[name], "default_loss", "swd")
+
+
+def thread_deterministic(name: str) -> bool:
+    """Whether network ``name`` gives the same bytes at any torch thread count (its class's
+    ``thread_deterministic``); pointstyle runs one that does not on one thread."""
+    if name not in _REGISTRY:
+        raise ConfigError(f"network must be one of {available()}, got {name!r}")
+    return getattr(_REGISTRY[name], "thread_deterministic", True)
 
 
 def trainable() -> list[str]:

@@ -38,6 +38,8 @@ class TapNetwork(nn.Module, abc.ABC):
         config: the architecture's arguments (recorded with every result).
         moves_positions: whether gradients reach ``xyz`` (offsets need it).
         default_loss: the style loss used when ``StyleConfig.style_loss`` is ``None``.
+        thread_deterministic: the same bytes at any torch thread count (else pointstyle runs the
+            network on one thread).
         reads_style_grid: the network reads an image style on its own pixel grid
             (one stencil step = one style pixel at ``style_scale``) rather than
             resampled to the content's spacing and sampling pattern.
@@ -51,6 +53,7 @@ class TapNetwork(nn.Module, abc.ABC):
     config: dict = {}
     moves_positions: bool = True
     default_loss: str = "swd"
+    thread_deterministic: bool = True
     reads_style_grid: bool = False
 
     def per_point_taps(self) -> tuple[str, ...]:

@@ -229,6 +229,8 @@ class VGG19Net(TapNetwork):
     reads_style_grid = True
     #: Gatys' loss: measured best with this network on the regular styles (benchmarks/README.md)
     default_loss = "gram"
+    #: the backward's sparse products and pooling reduce in thread-dependent order: run on one thread
+    thread_deterministic = False
 
     def __init__(self, pooling: str = "avg", *, last: str = "relu4_1", k: int = 16, seed: int = 0) -> None:
         super().__init__()

@@ -220,6 +220,22 @@ def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface: 
 
     if cfg.network is None:  # the default: vgg19 for an image style, local for a cloud style
         cfg = cfg.replace(network=cfg.resolved_network(image_style=is_flat(style)))
+    threads = torch.get_num_threads()
+    if threads > 1 and not networks.thread_deterministic(cfg.network):
+        # its backward's sparse products and pooling split by thread: run it on one thread so the
+        # same seed gives the same bytes at any thread count (its cost: benchmarks/README.md)
+        torch.set_num_threads(1)
+        try:
+            return _transfer(content, style, cfg, surface)
+        finally:
+            torch.set_num_threads(threads)
+    return _transfer(content, style, cfg, surface)
+
+
+def _transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface: Optional[Any] = None
+              ) -> StyleResult:
+    from . import networks
+
     dtype = torch.float64 if cfg.dtype == "float64" else torch.float32
     t_setup = time.perf_counter()
     torch.manual_seed(cfg.seed)

@@ -28,7 +28,7 @@ def test_new_losses_are_listed():
 @pytest.mark.parametrize("loss", ["chamfer", "hausdorff", "sum"])
 def test_new_loss_falls_and_moves_colours(pair, loss):
     content, style = pair
-    r = ps.stylize(content, style, steps=4, style_loss=loss, layers=["conv1", "conv3"], palette_weight=0.0,
+    r = ps.stylize(content, style, steps=4, style_loss=loss, layers=["conv1", "conv3"], palette_weight=0.0, network="local",
                    progress=False)
     assert r.history[-1] < r.history[0]
     assert all(math.isfinite(v) for v in r.history)
@@ -39,7 +39,7 @@ def test_new_loss_falls_and_moves_colours(pair, loss):
 def test_layer_weights_follow_the_formula(pair):
     """history[0] (before any step) with weights {a: 2, b: 0.5} is 2 L_a + 0.5 L_b, L_t the tap alone."""
     content, style = pair
-    kw = dict(steps=1, style_loss="chamfer", palette_weight=0.0, style_weight=3.0, progress=False)
+    kw = dict(steps=1, style_loss="chamfer", palette_weight=0.0, style_weight=3.0, progress=False, network="local")
     alone = {t: ps.stylize(content, style, layers=[t], **kw).history[0] for t in ("conv1", "conv2")}
     mapped = ps.stylize(content, style, layers=["conv1", "conv2"], layer_weights={"conv1": 2.0, "conv2": 0.5},
                         **kw)

@@ -306,7 +306,7 @@ def test_shipped_weights_are_read_through_importlib_resources(trained, monkeypat
 def test_stylize_reads_weights_dir(trained, sphere, style_image, tmp_path):
     """stylize(weights_dir=) loads a user's own training run; its sha256 is recorded."""
     out, _ = trained
-    result = stylize(sphere, style_image, steps=1, progress=False, weights_dir=str(out))  # default network: local
+    result = stylize(sphere, style_image, steps=1, progress=False, network="local", weights_dir=str(out))
     assert result.info["network"] == "local" and result.info["network_init"] == "trained"
     assert result.info["weights_sha256"] == networks.card("local", weights_dir=out)["sha256"]
     assert result.info["network_config"]["channels"] == list(networks.card("local", weights_dir=out)
