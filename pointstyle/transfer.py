@@ -221,7 +221,7 @@ def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface: 
     if cfg.network is None:  # the default: vgg19 for an image style, local for a cloud style
         cfg = cfg.replace(network=cfg.resolved_network(image_style=is_flat(style)))
     threads = torch.get_num_threads()
-    if threads > 1 and not networks.thread_deterministic(cfg.network):
+    if cfg.deterministic and threads > 1 and not networks.thread_deterministic(cfg.network):
         # its backward's sparse products and pooling split by thread: run it on one thread so the
         # same seed gives the same bytes at any thread count (its cost: benchmarks/README.md)
         torch.set_num_threads(1)

@@ -14,6 +14,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+
 import pointstyle
 
 # the tree under test, also for the subprocesses (an editable install elsewhere must not win)
@@ -54,3 +56,33 @@ def test_stylize_same_bytes_at_1_and_2_threads_and_run_to_run():
     assert two_a["rgb"] == two_b["rgb"], "two runs at 2 threads: colours differ"
     assert one["history"] == two_a["history"], "1 vs 2 threads: loss histories differ"
     assert one["rgb"] == two_a["rgb"], "1 vs 2 threads: colours differ"
+
+
+def test_vgg19_runs_on_one_thread_unless_told_otherwise(monkeypatch):
+    """vgg19's backward splits by thread: deterministic runs put it on one thread and restore the count."""
+    import torch
+
+    import pointstyle
+    from pointsets import sphere_points
+    from pointstyle import transfer as T
+    from pointstyle.bench import smooth_colours
+
+    seen = []
+    real = T._transfer
+
+    def spy(*args, **kwargs):
+        seen.append(torch.get_num_threads())
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(T, "_transfer", spy)
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        content = smooth_colours(pointstyle.PointCloud.create(sphere_points(300)))
+        image = (np.random.default_rng(0).random((32, 32, 3)) * 255).astype(np.uint8)
+        pointstyle.stylize(content, image, steps=1, progress=False)
+        pointstyle.stylize(content, image, steps=1, progress=False, deterministic=False)
+        pointstyle.stylize(content, image, steps=1, progress=False, network="local")
+        assert seen == [1, 2, 2] and torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
