@@ -230,6 +230,19 @@ def _unit_float(img: np.ndarray, what: str) -> np.ndarray:
     return np.clip(img, 0.0, 1.0)
 
 
+def _numeric_array(obj: Any, name: str, what: str) -> np.ndarray:
+    """``obj`` (an array-like or a tensor on any device) as a numeric numpy array, or an
+    :class:`InputTypeError` naming ``name`` and saying it should be ``what``."""
+    t = obj.detach().cpu().numpy() if isinstance(obj, torch.Tensor) else obj
+    try:
+        a = np.asarray(t)
+    except Exception as exc:  # pragma: no cover - numpy raises many kinds
+        raise InputTypeError(f"{name} must be {what}, got {type(obj).__name__}") from exc
+    if a.dtype == object or not (np.issubdtype(a.dtype, np.number) or a.dtype == bool):
+        raise InputTypeError(f"{name} must be a numeric array ({what}), got dtype {a.dtype}")
+    return a
+
+
 def image_to_cloud(image: Any, *, points: Optional[int] = None,
                    max_pixels: Optional[int] = MAX_IMAGE_PIXELS) -> PointCloud:
     """A flat coloured cloud from an image: one point per pixel.
@@ -249,14 +262,7 @@ def image_to_cloud(image: Any, *, points: Optional[int] = None,
     """
     from PIL import Image
 
-    if isinstance(image, torch.Tensor):
-        image = image.detach().cpu().numpy()
-    try:
-        img = np.asarray(image)
-    except Exception as exc:  # pragma: no cover - numpy raises many kinds
-        raise InputTypeError(f"image must be an array, got {type(image).__name__}") from exc
-    if img.dtype == object or not (np.issubdtype(img.dtype, np.number) or img.dtype == bool):
-        raise InputTypeError(f"image must be a numeric array, got dtype {img.dtype}")
+    img = _numeric_array(image, "image", "an array")
     if img.ndim == 2:
         img = img[:, :, None]
     if img.ndim != 3 or img.shape[2] not in (1, 3, 4) or img.shape[0] < 1 or img.shape[1] < 1:
@@ -669,13 +675,7 @@ def array_to_cloud(arr: Any, name: str = "cloud") -> PointCloud:
         InputError: another shape (the message names ``name`` and the shape).
         NonFiniteError: NaN or infinite values (naming ``name``).
     """
-    t = arr.detach().cpu() if isinstance(arr, torch.Tensor) else arr
-    try:
-        a = np.asarray(t)
-    except Exception as exc:  # pragma: no cover - numpy raises many kinds
-        raise InputTypeError(f"{name} must be an (N, 3/6/9) array, got {type(arr).__name__}") from exc
-    if a.dtype == object or not (np.issubdtype(a.dtype, np.number) or a.dtype == bool):
-        raise InputTypeError(f"{name} must be a numeric (N, 3/6/9) array, got dtype {a.dtype}")
+    a = _numeric_array(arr, name, "an (N, 3/6/9) array")
     if a.ndim != 2 or a.shape[1] not in (3, 6, 9) or a.shape[0] == 0:
         raise InputError(f"{name} must be an (N, 3), (N, 6) or (N, 9) array (columns x y z, then r g b, then "
                          f"nx ny nz), got shape {a.shape}")
