@@ -58,16 +58,24 @@ def precise_dtype(xyz: Any) -> torch.dtype:
     return torch.float64 if error > _F32_TOLERANCE * diagonal else torch.float32
 
 
+def numeric_array(value: Any, name: str, what: str) -> np.ndarray:
+    """``value`` (an array-like, or a tensor on any device) as a numeric numpy array (no copy where
+    numpy needs none), or an :class:`InputTypeError` naming ``name`` and saying it must be ``what``."""
+    t = value.detach().cpu().numpy() if isinstance(value, torch.Tensor) else value
+    try:
+        arr = np.asarray(t)
+    except Exception as exc:  # pragma: no cover - numpy raises many kinds
+        raise InputTypeError(f"{name} must be {what}, got {type(value).__name__}") from exc
+    if arr.dtype == object or not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool):
+        raise InputTypeError(f"{name} must be {what}, got dtype {arr.dtype}")
+    return arr
+
+
 def _as_tensor(name: str, value: Any, dtype: Optional[torch.dtype], device: Any) -> torch.Tensor:
     if isinstance(value, torch.Tensor):
         t = value.detach()
     else:
-        try:
-            arr = np.asarray(value)
-        except Exception as exc:  # pragma: no cover - numpy raises many kinds
-            raise InputTypeError(f"{name} must be an array-like of numbers, got {type(value).__name__}") from exc
-        if arr.dtype == object or not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool):
-            raise InputTypeError(f"{name} must be a numeric array, got dtype {arr.dtype}")
+        arr = numeric_array(value, name, "a numeric array")
         if np.iscomplexobj(arr):
             raise InputTypeError(f"{name} must be a real array, got dtype {arr.dtype}")
         t = torch.from_numpy(np.ascontiguousarray(arr))

@@ -53,7 +53,7 @@ from typing import Any, Optional, Union
 import numpy as np
 import torch
 
-from .cloud import PointCloud, precise_dtype
+from .cloud import PointCloud, numeric_array, precise_dtype
 from .errors import (FileFormatError, InputError, InputFileNotFoundError, InputTypeError, NonFiniteError,
                      OutputError, PointstyleError)
 from .files import write_with
@@ -230,17 +230,14 @@ def _unit_float(img: np.ndarray, what: str) -> np.ndarray:
     return np.clip(img, 0.0, 1.0)
 
 
-def _numeric_array(obj: Any, name: str, what: str) -> np.ndarray:
-    """``obj`` (an array-like or a tensor on any device) as a numeric numpy array, or an
-    :class:`InputTypeError` naming ``name`` and saying it should be ``what``."""
-    t = obj.detach().cpu().numpy() if isinstance(obj, torch.Tensor) else obj
-    try:
-        a = np.asarray(t)
-    except Exception as exc:  # pragma: no cover - numpy raises many kinds
-        raise InputTypeError(f"{name} must be {what}, got {type(obj).__name__}") from exc
-    if a.dtype == object or not (np.issubdtype(a.dtype, np.number) or a.dtype == bool):
-        raise InputTypeError(f"{name} must be a numeric array ({what}), got dtype {a.dtype}")
-    return a
+def _input_file(path: PathLike) -> Path:
+    """``path`` as a Path to an existing file, else the error a caller of :func:`load` expects."""
+    p = Path(path)
+    if not p.exists():
+        raise InputFileNotFoundError(f"{p}: no such file")
+    if p.is_dir():
+        raise FileFormatError(f"{p}: is a directory, expected a file")
+    return p
 
 
 def image_to_cloud(image: Any, *, points: Optional[int] = None,
@@ -262,7 +259,7 @@ def image_to_cloud(image: Any, *, points: Optional[int] = None,
     """
     from PIL import Image
 
-    img = _numeric_array(image, "image", "an array")
+    img = numeric_array(image, "image", "a numeric array")
     if img.ndim == 2:
         img = img[:, :, None]
     if img.ndim != 3 or img.shape[2] not in (1, 3, 4) or img.shape[0] < 1 or img.shape[1] < 1:
@@ -353,11 +350,7 @@ def load(path: PathLike, points: Optional[int] = None, *, seed: int = 0,
             malformed file (a ``ValueError``; the message names the file).
         InputError: the file's points are unusable (all coincide, NaN).
     """
-    p = Path(path)
-    if not p.exists():
-        raise InputFileNotFoundError(f"{p}: no such file")
-    if p.is_dir():
-        raise FileFormatError(f"{p}: is a directory, expected a file")
+    p = _input_file(path)
     ext = p.suffix.lower()
     known = (".ply",) + CLOUD_EXTS + MESH_EXTS + IMAGE_EXTS
     if ext not in known:
@@ -463,11 +456,7 @@ def load_mesh(path: PathLike) -> Any:
         InputFileNotFoundError, FileFormatError: as :func:`load`; also a file with no triangles.
         NonFiniteError: NaN or infinite vertex coordinates.
     """
-    p = Path(path)
-    if not p.exists():
-        raise InputFileNotFoundError(f"{p}: no such file")
-    if p.is_dir():
-        raise FileFormatError(f"{p}: is a directory, expected a file")
+    p = _input_file(path)
     ext = p.suffix.lower()
     if ext not in MESH_EXTS + (".ply",):
         raise FileFormatError(f"{p}: unknown mesh extension {ext!r}; expected one of "
@@ -675,7 +664,7 @@ def array_to_cloud(arr: Any, name: str = "cloud") -> PointCloud:
         InputError: another shape (the message names ``name`` and the shape).
         NonFiniteError: NaN or infinite values (naming ``name``).
     """
-    a = _numeric_array(arr, name, "an (N, 3/6/9) array")
+    a = numeric_array(arr, name, "a numeric (N, 3/6/9) array")
     if a.ndim != 2 or a.shape[1] not in (3, 6, 9) or a.shape[0] == 0:
         raise InputError(f"{name} must be an (N, 3), (N, 6) or (N, 9) array (columns x y z, then r g b, then "
                          f"nx ny nz), got shape {a.shape}")

@@ -13,7 +13,7 @@ from typing import Any, Sequence, Union
 import numpy as np
 import torch
 
-from ..cloud import PointCloud
+from ..cloud import PointCloud, numeric_array
 
 ArrayLike = Union[np.ndarray, torch.Tensor, Sequence]
 
@@ -27,13 +27,7 @@ def to_numpy(name: str, value: Any) -> np.ndarray:
         raise TypeError(f"{name} must be an (N, 3) array, got a PointCloud (pass cloud.rgb or cloud.xyz)")
     if isinstance(value, torch.Tensor):
         return value.detach().cpu().to(torch.float64).numpy()
-    try:
-        arr = np.asarray(value)
-    except Exception as exc:  # pragma: no cover - numpy raises many kinds
-        raise TypeError(f"{name} must be an (N, 3) numeric array, got {type(value).__name__}") from exc
-    if arr.dtype == object or not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool):
-        raise TypeError(f"{name} must be an (N, 3) numeric array, got dtype {arr.dtype}")
-    return arr.astype(np.float64)
+    return numeric_array(value, name, "an (N, 3) numeric array").astype(np.float64)
 
 
 def points(name: str, value: Any, *, min_points: int = 1) -> np.ndarray:
