@@ -65,7 +65,7 @@ def gram_loss(x: torch.Tensor, y: torch.Tensor, *, center: bool = False) -> torc
     gy = gram_matrix(y, center=center)
     if gx.shape != gy.shape:
         raise ValueError(f"x and y must have the same number of channels, got {x.shape[-1]} and {y.shape[-1]}")
-    return ((gx - gy) ** 2).mean()
+    return det_mean((gx - gy) ** 2)  # 256^2 entries and more: a plain mean splits by thread
 
 
 class GramLoss(nn.Module):
@@ -85,4 +85,4 @@ class GramLoss(nn.Module):
         g = gram_matrix(features, center=self.center)
         if g.shape != self.target.shape:
             raise ValueError(f"features must have {self.target.shape[-1]} channels, got {features.shape[-1]}")
-        return ((g - self.target) ** 2).mean()
+        return det_mean((g - self.target) ** 2)

@@ -59,6 +59,7 @@ import torch
 from scipy.spatial import cKDTree
 
 from ..cloud import PointCloud
+from ..determinism import gather_rows
 from ..errors import ConfigError
 from ..geometry import default_up, parse_direction, point_spacing, tangent_field
 from .base import TapNetwork
@@ -229,8 +230,9 @@ class VGG19Net(TapNetwork):
     reads_style_grid = True
     #: Gatys' loss: measured best with this network on the regular styles (benchmarks/README.md)
     default_loss = "gram"
-    #: the backward's sparse products and pooling reduce in thread-dependent order: run on one thread
-    thread_deterministic = False
+    #: the same bytes at any thread count: the pooling gathers through gather_rows (whose backward adds
+    #: serially; ``f[idx]``'s adds with atomics), and the sparse products reduce each output row whole
+    thread_deterministic = True
 
     def __init__(self, pooling: str = "avg", *, last: str = "relu4_1", k: int = 16, seed: int = 0) -> None:
         super().__init__()
@@ -388,7 +390,8 @@ class VGG19Net(TapNetwork):
     def _pool(self, f: torch.Tensor, nbh: SurfacePyramid, lvl: int) -> torch.Tensor:
         # one gather of the pooled rows (no padding) and a segmented max / mean: measured 5x
         # faster forward + backward than a padded (N, M, C) gather and amax
-        return torch.segment_reduce(f[nbh.pool_index[lvl]], "max" if self.pooling == "max" else "mean",
+        # gather_rows, not f[idx]: the backward of f[idx] adds with atomics on several threads
+        return torch.segment_reduce(gather_rows(f, nbh.pool_index[lvl]), "max" if self.pooling == "max" else "mean",
                                     lengths=nbh.pool_lengths[lvl], axis=0)
 
     def forward(

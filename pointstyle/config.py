@@ -154,9 +154,9 @@ class StyleConfig:
     dtype: DType = "float32"
     """``"float32"`` or ``"float64"``."""
     deterministic: bool = True
-    """The same inputs and seed give the same bytes at any thread count. The point networks are so
-    at no cost; ``vgg19``'s backward is not, so it then runs on one thread (the demo at 2 threads:
-    58.8 s against 37.1 s of optimisation). ``False``: ``vgg19`` uses torch's threads."""
+    """The same inputs and seed give the same bytes at any thread count. Every built-in network is so
+    at no cost; a network that declares ``thread_deterministic = False`` then runs on one thread.
+    ``False``: such a network uses torch's threads."""
     progress: bool = True
     """Show a tqdm progress bar with the loss."""
 

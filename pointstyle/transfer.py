@@ -222,8 +222,8 @@ def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface: 
         cfg = cfg.replace(network=cfg.resolved_network(image_style=is_flat(style)))
     threads = torch.get_num_threads()
     if cfg.deterministic and threads > 1 and not networks.thread_deterministic(cfg.network):
-        # its backward's sparse products and pooling split by thread: run it on one thread so the
-        # same seed gives the same bytes at any thread count (its cost: benchmarks/README.md)
+        # a network whose backward reduces in thread-dependent order (none of the built-in ones):
+        # one thread, so the same seed gives the same bytes at any thread count
         torch.set_num_threads(1)
         try:
             return _transfer(content, style, cfg, surface)

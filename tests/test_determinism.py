@@ -58,8 +58,10 @@ def test_stylize_same_bytes_at_1_and_2_threads_and_run_to_run():
     assert one["rgb"] == two_a["rgb"], "1 vs 2 threads: colours differ"
 
 
-def test_vgg19_runs_on_one_thread_unless_told_otherwise(monkeypatch):
-    """vgg19's backward splits by thread: deterministic runs put it on one thread and restore the count."""
+def test_a_thread_dependent_network_runs_on_one_thread_unless_told_otherwise(monkeypatch):
+    """A network that declares ``thread_deterministic = False`` runs on one thread in deterministic runs,
+    and the thread count is restored (every built-in network is thread-deterministic; the flag is
+    patched here on vgg19, the default for an image style)."""
     import torch
 
     import pointstyle
@@ -75,6 +77,9 @@ def test_vgg19_runs_on_one_thread_unless_told_otherwise(monkeypatch):
         return real(*args, **kwargs)
 
     monkeypatch.setattr(T, "_transfer", spy)
+    from pointstyle import networks
+
+    monkeypatch.setattr(networks, "thread_deterministic", lambda name: name != "vgg19")
     before = torch.get_num_threads()
     torch.set_num_threads(2)
     try:
