@@ -113,6 +113,19 @@ def _config_from_args(args: argparse.Namespace):
         kw["content_weight"] = args.content_weight
     if getattr(args, "palette_weight", None) is not None:
         kw["palette_weight"] = args.palette_weight
+    if getattr(args, "device", None) is not None:
+        kw["device"] = args.device
+    if getattr(args, "threads", None) is not None:
+        kw["threads"] = args.threads
+    if getattr(args, "all_points", False):
+        kw["detail_sample"] = False
+    for name, cast in (("pyramid", int), ("pyramid_steps", float)):
+        v = getattr(args, name, None)
+        if v is not None:
+            try:
+                kw[name] = tuple(cast(x) for x in v.split(",") if x.strip())
+            except ValueError:
+                raise ConfigError(f"--{name.replace('_', '-')} must be comma-separated numbers, got {v!r}") from None
     direction = getattr(args, "direction", None)
     if direction is not None:
         parts = [x.strip() for x in direction.split(",")]
@@ -371,7 +384,8 @@ def _add_style_options(p: argparse.ArgumentParser, steps_default: int) -> None:
     p.add_argument("--method", default="pointstyle", metavar="NAME",
                    help="a registered method (pointstyle.methods): " + methods.describe())
     p.add_argument("--network", default=None, metavar="NAME",
-                   help=f"pointstyle's feature network: {', '.join(networks.available())} (default local)")
+                   help=f"pointstyle's feature network: {', '.join(networks.available())} (default vgg19 for an "
+                        "image style, local for a cloud style, patch with --offsets)")
     p.add_argument("--weights", default=None, choices=["random", "trained"],
                    help="the network's weights: trained (default where the network has them) or seeded random")
     p.add_argument("--weights-dir", dest="weights_dir", default=None,
@@ -379,12 +393,23 @@ def _add_style_options(p: argparse.ArgumentParser, steps_default: int) -> None:
     p.add_argument("--random-weights", dest="random_weights", action="store_true",
                    help="the same architecture untrained (seeded random weights), for ablations")
     p.add_argument("--style-loss", dest="style_loss", default=None, metavar="LOSS",
-                   help=f"loss between feature sets at each tap: {', '.join(LOSSES)} (default swd)")
+                   help=f"loss between feature sets at each tap: {', '.join(LOSSES)} (default: the network's own, "
+                        "gram for vgg19, swd for the point networks)")
     p.add_argument("--palette-weight", dest="palette_weight", type=float, default=None,
                    help="weight of the palette term (default 16)")
     p.add_argument("--direction", default=None,
                    help="where the style's up points on the surface: x, y, z (optionally -x ...) or X,Y,Z "
                         "(default: +z)")
+    p.add_argument("--device", default=None, help="auto (CUDA when torch sees it, else CPU; the default), cpu, "
+                                                 "cuda or cuda:N")
+    p.add_argument("--threads", type=int, default=None,
+                   help="torch threads for the run (default: torch's choice); give each of several runs a share")
+    p.add_argument("--all-points", dest="all_points", action="store_true",
+                   help="optimise every point, not a sample sized by the style's detail")
+    p.add_argument("--pyramid", default=None, metavar="F,F,1",
+                   help="coarse-to-fine stages as fractions 1/F of the working sample (default 16,4,1; 1 = one stage)")
+    p.add_argument("--pyramid-steps", dest="pyramid_steps", default=None, metavar="A,B,C",
+                   help="each stage's share of --steps (default 0.6,0.3,0.1)")
     p.add_argument("--optimizer", default=None, help="lbfgs or adam")
     p.add_argument("--layers", default=None, help="comma-separated taps to match")
     p.add_argument("--content-weight", dest="content_weight", type=float, default=None)

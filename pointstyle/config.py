@@ -143,6 +143,23 @@ class StyleConfig:
     mesh_colours: MeshColours = "vertex"
     """What a mesh content's result holds: ``"vertex"`` colours (splatted from the samples), or a
     ``"texture"`` baked through the mesh's UV map (a mesh without one is an error)."""
+    detail_sample: bool = True
+    """Optimise a sample sized by the style's detail instead of every point, and carry the colours to
+    every point over the surface at the end: when the content is denser than one style pixel at
+    ``style_scale`` (a cloud style: its point spacing), about one point per pixel of surface is
+    optimised (:mod:`pointstyle.pyramid`). ``False``: every point. Off with ``offsets``."""
+    pyramid: tuple[int, ...] = (16, 4, 1)
+    """Coarse to fine: the stages' samples as fractions ``1 / f`` of the working sample, coarse first,
+    ending in 1; stage ``f`` reads the style reduced ``sqrt(f)`` times. ``(1,)``: one stage. A coarse
+    stage under 3000 points is skipped; fewer than 10 ``steps`` run in one stage; off with ``offsets``."""
+    pyramid_steps: tuple[float, ...] = (0.6, 0.3, 0.1)
+    """Each stage's share of ``steps`` (as many as ``pyramid`` has stages; normalised to sum to 1)."""
+    device: str = "auto"
+    """Where the network, losses and colours live: ``"auto"`` (CUDA when torch sees it, else the CPU),
+    ``"cpu"``, ``"cuda"``, ``"cuda:1"``. The result is always on the CPU."""
+    threads: Optional[int] = None
+    """Torch threads for the run (restored after it); ``None``: what torch uses now. Several runs on
+    one machine oversubscribe its cores unless each gets a share."""
     max_style_points: int = 120_000
     """Style points kept after resampling; a larger style is cropped to a patch of this size."""
     seed: int = 0
@@ -183,6 +200,11 @@ class StyleConfig:
                                   f"with layers, got {lw!r}")
             else:
                 object.__setattr__(self, "layer_weights", tuple(lw))
+        for name in ("pyramid", "pyramid_steps"):
+            v = getattr(self, name)
+            if isinstance(v, (str, bytes)) or not hasattr(v, "__iter__"):
+                raise ConfigError(f"{name} must be a list of numbers, got {v!r}")
+            object.__setattr__(self, name, tuple(v))
         try:
             levels = tuple(self.colour_levels)
         except TypeError:
@@ -230,6 +252,20 @@ class StyleConfig:
             v = getattr(self, name)
             if not _is_int(v) or v < least:
                 raise ConfigError(f"{name} must be an integer >= {least}, got {v!r}")
+        pyr = list(self.pyramid)
+        if not pyr or any(not _is_int(f) or f < 1 for f in pyr) or pyr[-1] != 1 or \
+                any(a <= b for a, b in zip(pyr, pyr[1:])):
+            raise ConfigError(f"pyramid must be decreasing integers >= 1 ending in 1 (e.g. [16, 4, 1]), got {pyr}")
+        shares = list(self.pyramid_steps)
+        if len(shares) != len(pyr) or any(isinstance(a, bool) or not isinstance(a, (int, float))
+                                          or not (a > 0 and math.isfinite(a)) for a in shares):
+            raise ConfigError(f"pyramid_steps must hold {len(pyr)} positive number(s), one per pyramid stage, "
+                              f"got {shares}")
+        if not isinstance(self.detail_sample, bool):
+            raise ConfigError(f"detail_sample must be True or False, got {self.detail_sample!r}")
+        if self.threads is not None and (not _is_int(self.threads) or self.threads < 1):
+            raise ConfigError(f"threads must be an integer >= 1 or None, got {self.threads!r}")
+        self.resolved_device()  # raises naming `device`
         levels = list(self.colour_levels)
         if not levels or any(not _is_int(v) or v < 0 for v in levels):
             raise ConfigError(f"colour_levels must be a non-empty list of levels >= 0, got {levels}")
@@ -295,6 +331,31 @@ class StyleConfig:
         if unknown:
             raise UnknownSettingError(f"StyleConfig has no field(s) {sorted(unknown)}")
         return dataclasses.replace(self, **changes)
+
+    def resolved_device(self) -> "Any":
+        """``device`` as a ``torch.device``: ``"auto"`` is CUDA when torch sees it, else the CPU.
+
+        Raises:
+            ConfigError: not a device name, or a CUDA device torch cannot see.
+        """
+        import torch
+
+        if not isinstance(self.device, str):
+            raise ConfigError(f"device must be a string ('auto', 'cpu', 'cuda', 'cuda:1'), got {self.device!r}")
+        if self.device == "auto":
+            return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+        try:
+            dev = torch.device(self.device)
+        except (RuntimeError, ValueError):
+            raise ConfigError(f"device must be 'auto', 'cpu', 'cuda' or 'cuda:N', got {self.device!r}") from None
+        if dev.type not in ("cpu", "cuda"):
+            raise ConfigError(f"device must be 'auto', 'cpu', 'cuda' or 'cuda:N', got {self.device!r}")
+        if dev.type == "cuda":
+            if not torch.cuda.is_available():
+                raise ConfigError(f"device={self.device!r}: torch sees no CUDA device here (use 'cpu' or 'auto')")
+            if dev.index is not None and dev.index >= torch.cuda.device_count():
+                raise ConfigError(f"device={self.device!r}: torch sees {torch.cuda.device_count()} CUDA device(s)")
+        return dev
 
     def resolved_network(self, image_style: bool = True) -> str:
         """``network``, with ``None`` read as ``"vgg19"`` for an image style, ``"local"`` for a cloud style."""

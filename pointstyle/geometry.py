@@ -19,6 +19,7 @@ from .errors import ConfigError
 __all__ = [
     "estimate_normals",
     "point_spacing",
+    "surface_interpolate",
     "grid_subsample",
     "knn",
     "normalise",
@@ -123,6 +124,44 @@ def grid_subsample(xyz: np.ndarray, voxel: float) -> np.ndarray:
     first = np.ones(len(order), dtype=bool)
     first[1:] = inv[order][1:] != inv[order][:-1]
     return np.sort(order[first])
+
+
+def surface_interpolate(src_xyz: np.ndarray, src_normals: np.ndarray, values: np.ndarray, dst_xyz: np.ndarray,
+                        dst_normals: np.ndarray, *, k: int = 8, min_cos: float = 0.5) -> np.ndarray:
+    """Values carried from one sample of a surface to another, over the surface.
+
+    Each destination point takes the inverse-squared-distance mean of its ``k``
+    nearest source points *whose normals agree with its own* (``n_src . n_dst >=
+    min_cos``), so the two sides of a thin part (a sheet, a finger, the wall of a
+    vase: near in 3-D, opposite normals) do not bleed into each other, as a plain
+    3-D nearest neighbour would. A destination point that coincides with a source
+    point takes its value exactly; one with no agreeing neighbour takes its nearest.
+
+    Args:
+        src_xyz, src_normals: ``(M, 3)`` source positions and unit normals.
+        values: ``(M, C)`` values at the sources.
+        dst_xyz, dst_normals: ``(N, 3)`` destination positions and unit normals.
+        k: source neighbours read per destination point.
+        min_cos: the least cosine between normals for a neighbour to count.
+
+    Returns:
+        ``(N, C)`` float64 values.
+    """
+    src = np.asarray(src_xyz, dtype=np.float64)
+    vals = np.asarray(values, dtype=np.float64)
+    kk = int(min(k, len(src)))
+    d, i = cKDTree(src).query(np.asarray(dst_xyz, dtype=np.float64), k=kk, workers=-1)
+    d, i = d.reshape(len(d), kk), i.reshape(len(i), kk)
+    cos = np.einsum("nkd,nd->nk", np.asarray(src_normals, dtype=np.float64)[i], np.asarray(dst_normals, np.float64))
+    ok = cos >= min_cos
+    ok[~ok.any(1), 0] = True  # nothing agrees: the nearest
+    scale = np.maximum(d[:, -1:], 1e-300)
+    w = np.where(ok, 1.0 / np.maximum(d / scale, 1e-9) ** 2, 0.0)
+    exact = d[:, 0] <= 1e-12 * scale[:, 0]
+    w[exact] = 0.0
+    w[exact, 0] = 1.0
+    w /= w.sum(1, keepdims=True)
+    return np.einsum("nk,nkc->nc", w, vals[i])
 
 
 def knn(query: np.ndarray, points: np.ndarray, k: int, *, exclude_self: bool = False) -> tuple[np.ndarray, np.ndarray]:

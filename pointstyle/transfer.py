@@ -209,8 +209,8 @@ def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface: 
             surface the offsets are free 3-D vectors per point, regularised on the kNN graph.
 
     Returns:
-        A :class:`StyleResult`. When only colours move, ``result.cloud.xyz`` *is*
-        the content's positions, bit for bit.
+        A :class:`StyleResult` with every content point, in order. When only colours move,
+        ``result.cloud.xyz`` *is* the content's positions, bit for bit.
 
     Raises:
         InputError: too few points, a style with too few points at this scale.
@@ -221,26 +221,46 @@ def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface: 
     if cfg.network is None:  # the default: vgg19 for an image style, local for a cloud style
         cfg = cfg.replace(network=cfg.resolved_network(image_style=is_flat(style)))
     threads = torch.get_num_threads()
-    if cfg.deterministic and threads > 1 and not networks.thread_deterministic(cfg.network):
+    run_threads = cfg.threads or threads
+    if cfg.deterministic and run_threads > 1 and not networks.thread_deterministic(cfg.network):
         # a network whose backward reduces in thread-dependent order (none of the built-in ones):
         # one thread, so the same seed gives the same bytes at any thread count
-        torch.set_num_threads(1)
-        try:
-            return _transfer(content, style, cfg, surface)
-        finally:
-            torch.set_num_threads(threads)
-    return _transfer(content, style, cfg, surface)
+        run_threads = 1
+    if run_threads == threads:
+        return _transfer(content, style, cfg, surface)
+    torch.set_num_threads(run_threads)
+    try:
+        return _transfer(content, style, cfg, surface)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _take(cloud: PointCloud, index: np.ndarray) -> PointCloud:
+    if len(index) == len(cloud):
+        return cloud
+    idx = torch.from_numpy(index)
+    return PointCloud(cloud.xyz[idx], cloud.normals[idx], cloud.rgb[idx])
+
+
+def _carry(src: PointCloud, rgb: torch.Tensor, dst: PointCloud) -> torch.Tensor:
+    """Colours of ``src`` carried over the surface to ``dst``'s points (CPU tensors)."""
+    out = geometry.surface_interpolate(src.xyz.double().numpy(), src.normals.double().numpy(),
+                                       rgb.detach().double().numpy(), dst.xyz.double().numpy(),
+                                       dst.normals.double().numpy())
+    return torch.from_numpy(out).to(rgb.dtype)
 
 
 def _transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface: Optional[Any] = None
               ) -> StyleResult:
     from . import networks
+    from .pyramid import detail_spacing, plan_stages
 
     dtype = torch.float64 if cfg.dtype == "float64" else torch.float32
+    device = cfg.resolved_device()
     t_setup = time.perf_counter()
     torch.manual_seed(cfg.seed)
     net = networks.load(cfg.network, weights=cfg.resolved_weights(), seed=cfg.network_seed,
-                        weights_dir=cfg.weights_dir, **(cfg.network_options or {})).to(dtype)
+                        weights_dir=cfg.weights_dir, **(cfg.network_options or {})).to(dtype=dtype, device=device)
     least = max(net.k, 3)
     for name, cloud in (("content", content), ("style", style)):
         if len(cloud) < least:
@@ -250,69 +270,191 @@ def _transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface:
                           "reads colours only")
     layers = net.style_layers(cfg.layers)
     style_loss = cfg.resolved_style_loss()
-    per_point = net.per_point_taps()
-    content_layer = cfg.content_layer or per_point[-1]
+    content_layer = cfg.content_layer or net.per_point_taps()[-1]
     if content_layer not in net.taps:
         raise ConfigError(f"content_layer: {content_layer!r} is not a tap of {cfg.network!r}; taps are "
                           f"{list(net.taps)}")
 
-    c, centre, scale = normalise_cloud(content, dtype)
-    h = geometry.point_spacing(c.xyz)
+    c, centre, scale = normalise_cloud(content, dtype)  # on the CPU: geometry is prepared there
+    x_np = c.xyz.double().numpy()
+    h = geometry.point_spacing(x_np)
+    flat = is_flat(style)
+    detail = detail_spacing(style, cfg.style_scale, flat) if cfg.detail_sample and not cfg.offsets else None
+    if cfg.offsets:  # positions move: every point, one stage
+        stages, working, s_work = plan_stages(x_np, h, None, cfg.steps, (1,), (1.0,))
+    else:
+        stages, working, s_work = plan_stages(x_np, h, detail, cfg.steps, cfg.pyramid, cfg.pyramid_steps)
+    plan_seconds = time.perf_counter() - t_setup
+
+    ctx = _Context(net, style, cfg, dtype, device, layers, style_loss, content_layer, flat)
+    history: list[float] = []
+    stage_info: list[dict[str, Any]] = []
+    setup_seconds, seconds = plan_seconds, 0.0
+    rgb = c.rgb[torch.from_numpy(stages[0].index)] if len(stages[0].index) < len(c) else c.rgb
+    out: Optional[_StageOut] = None
+    prev: Optional[PointCloud] = None
+    resets = evaluations = 0
+    for i, st in enumerate(stages):
+        t0 = time.perf_counter()
+        sub = _take(c, st.index)
+        if prev is not None:
+            rgb = _carry(prev, out.rgb, sub)
+        last = i == len(stages) - 1
+        out = _run_stage(ctx, sub, rgb, st.spacing, st.steps, surface if last else None, centre, scale,
+                         desc="stylize" if len(stages) == 1 else f"stylize {i + 1}/{len(stages)}")
+        history.extend(out.run.history if not history else out.run.history[1:])
+        setup_seconds += time.perf_counter() - t0 - out.run.seconds  # its preparation and the carry
+        seconds += out.run.seconds
+        resets += out.run.resets
+        evaluations += out.run.evaluations
+        stage_info.append({"points": len(sub), "spacing": st.spacing, "steps": st.steps,
+                           "steps_run": len(out.run.history) - 1, "stop_reason": out.run.stop_reason,
+                           "setup_seconds": out.setup_seconds, "seconds": out.run.seconds,
+                           "kernel_step": out.step, "style_points": out.style_points})
+        prev = sub
+        if out.run.stop_reason == "interrupted":
+            break
+    run = out.run
+    t_end = time.perf_counter()
+    # the result's dtype: the wider of the content's and the run's, so positions that did not
+    # move come back bit for bit
+    out_dtype = torch.float64 if torch.float64 in (dtype, content.xyz.dtype) else content.xyz.dtype
+    vertex_offsets = None
+    with torch.no_grad():
+        rgb = out.rgb.clamp(0, 1)
+        if len(prev) < len(c):  # carried from the working sample (or a stage cut short) to every point
+            rgb = _carry(prev, rgb, c).clamp(0, 1)
+        rgb = rgb.to(out_dtype)
+        if out.mesh_offsets is not None:  # the samples follow the displaced mesh; normals: its face normals
+            from .mesh import _face_normals
+
+            vertex_offsets = (out.mesh_offsets.vertex_displacement(cfg.offset_limit).double().cpu() * scale).numpy()
+            moved_v = surface.mesh.vertices + vertex_offsets
+            xyz = (content.xyz.double() + torch.from_numpy(surface.matrix() @ vertex_offsets)).to(out_dtype)
+            normals = torch.from_numpy(_face_normals(moved_v, surface.mesh.faces)[surface.face]).to(out_dtype)
+        elif out.raw_offsets is None:
+            xyz, normals = content.xyz.to(out_dtype), content.normals.to(out_dtype)
+        else:  # in float64: large coordinates keep their precision
+            moved = bounded_offsets(out.raw_offsets, cfg.offset_limit).double().cpu() * scale
+            xyz = (content.xyz.double() + moved).to(out_dtype)
+            normals = torch.from_numpy(geometry.estimate_normals(xyz.double().numpy())).to(out_dtype)
+            flip = (normals * content.normals.to(out_dtype)).sum(1) < 0
+            normals[flip] = -normals[flip]
+    setup_seconds += time.perf_counter() - t_end
+    result_cloud = PointCloud(xyz.detach(), normals.detach(), rgb.detach())
+    if run.stop_reason == "non-finite" and len(history) <= 1:
+        warnings.warn("the loss was not finite at the first step; the content is returned unchanged", stacklevel=3)
+    info: dict[str, Any] = {
+        "content_points": len(c),
+        "working_points": len(working),
+        "detail_spacing": detail,
+        "style_points": out.style_points,
+        "spacing": h,
+        "kernel_step": out.step,
+        "stages": stage_info,
+        "content_regularity": out.regularity,
+        "network": cfg.network,
+        "network_init": net.init,
+        "network_config": net.config,
+        "weights_sha256": net.weights_sha256,
+        "layers": layers,
+        "style_loss": style_loss,
+        "layer_weights": cfg.tap_weights(layers),
+        "content_layer": content_layer,
+        "optimizer_resets": resets,
+        "evaluations": evaluations,
+        "step_seconds_median": float(np.median(run.step_seconds)) if run.step_seconds else None,
+        "free_colour_variables": out.n_free,
+        "device": str(device),
+        "threads": torch.get_num_threads(),
+        "pointstyle": __version__,
+        "torch": torch.__version__,
+    }
+    return StyleResult(result_cloud, history, cfg, seconds, setup_seconds, run.stop_reason, out.final, info,
+                       method="pointstyle", vertex_offsets=vertex_offsets)
+
+
+class _Context:
+    """What every stage of one run shares."""
+
+    def __init__(self, net: Any, style: PointCloud, cfg: StyleConfig, dtype: torch.dtype, device: torch.device,
+                 layers: list[str], style_loss: str, content_layer: str, flat: bool) -> None:
+        self.net, self.style, self.cfg, self.dtype, self.device = net, style, cfg, dtype, device
+        self.layers, self.style_loss, self.content_layer, self.flat = layers, style_loss, content_layer, flat
+
+
+class _StageOut:
+    def __init__(self, **kw: Any) -> None:
+        self.__dict__.update(kw)
+
+
+def _run_stage(ctx: _Context, c: PointCloud, init_rgb: torch.Tensor, h: float, steps: int, surface: Optional[Any],
+               centre: torch.Tensor, scale: torch.Tensor, desc: str) -> _StageOut:
+    """Optimise the colours (and offsets) of ``c`` (normalised, on the CPU), starting from
+    ``init_rgb``; its own colours are the content the content loss keeps."""
+    net, cfg, dtype, dev, layers = ctx.net, ctx.cfg, ctx.dtype, ctx.device, ctx.layers
+    t_setup = time.perf_counter()
     regularity = sampling_regularity(c.xyz)
     step = h  # the level-0 kernel step on both clouds
-    if net.reads_style_grid and is_flat(style):  # an image, kept on its pixel grid
-        s, step = prepare_image_style(style, h, cfg.style_scale, cfg.max_style_points)
+    if net.reads_style_grid and ctx.flat:  # an image, kept on its pixel grid
+        s, step = prepare_image_style(ctx.style, h, cfg.style_scale, cfg.max_style_points)
         s = s.to(dtype=dtype)
     else:
-        s = prepare_style(style, h, cfg.style_scale, cfg.max_style_points, cfg.seed, regularity).to(dtype=dtype)
+        s = prepare_style(ctx.style, h, cfg.style_scale, cfg.max_style_points, cfg.seed, regularity).to(dtype=dtype)
     if len(s) < net.k:
         raise InputError(f"style has {len(s)} point(s) after resampling to the content's spacing; "
                          f"increase style_scale or use a larger style")
-    nb_c = net.prepare(c, spacing=step, direction=cfg.direction)
-    nb_s = net.prepare(s, spacing=step)  # a flat style's frames: its own image axes
+    nb_c = _to(net.prepare(c, spacing=step, direction=cfg.direction), dev)
+    nb_s = _to(net.prepare(s, spacing=step), dev)  # a flat style's frames: its own image axes
+    cd = PointCloud(c.xyz.to(dev), c.normals.to(dev), c.rgb.to(dev)) if dev.type != "cpu" else c
+    sd = PointCloud(s.xyz.to(dev), s.normals.to(dev), s.rgb.to(dev)) if dev.type != "cpu" else s
     with torch.no_grad():
-        f_s = net(s.xyz, s.normals, s.rgb, nb_s)
-        f_c = net(c.xyz, c.normals, c.rgb, nb_c)
+        f_s = net(sd.xyz, sd.normals, sd.rgb, nb_s)
+        f_c = net(cd.xyz, cd.normals, cd.rgb, nb_c)
 
     def make_terms(round_: int) -> tuple[dict[str, torch.nn.Module], Optional[torch.nn.Module]]:
-        st = {name: style_term(style_loss, f_s[name], cfg, round_, len(f_c[name])) for name in layers}
-        pal = style_term("swd", s.rgb, cfg, round_, len(c)) if cfg.palette_weight > 0 else None
+        st = {name: style_term(ctx.style_loss, f_s[name], cfg, round_, len(f_c[name])).to(dev) for name in layers}
+        pal = style_term("swd", sd.rgb, cfg, round_, len(cd)).to(dev) if cfg.palette_weight > 0 else None
         return st, pal
 
     state = {"round": 0}
     style_terms, palette = make_terms(0)
-    content_target = f_c[content_layer]
+    content_target = f_c[ctx.content_layer]
     content_norm = float(det_mean(content_target ** 2).clamp_min(1e-12))
-    content_set = (style_term(cfg.content_loss, content_target, cfg)  # chamfer / hausdorff to the content's set
+    content_set = (style_term(cfg.content_loss, content_target, cfg).to(dev)  # chamfer / hausdorff to the content
                    if cfg.content_loss != "mse" and cfg.content_weight > 0 else None)
     tap_weights = cfg.tap_weights(layers)  # style_weight * layer weight * normalised loss, per tap
-    cache = net.precompute(c.xyz, nb_c) if not cfg.offsets else {}
+    cache = net.precompute(cd.xyz, nb_c) if not cfg.offsets else {}
     nbr = None
     if cfg.smooth_weight > 0 or cfg.offsets:
         x_np = c.xyz.double().numpy()
-        nbr = torch.from_numpy(geometry.knn(x_np, x_np, 8, exclude_self=True)[1])
+        nbr = torch.from_numpy(geometry.knn(x_np, x_np, 8, exclude_self=True)[1]).to(dev)
 
-    field_ = ColourField(c.xyz, c.rgb, h, cfg.colour_levels)
+    field_ = ColourField(c.xyz, init_rgb.to(dtype), h, cfg.colour_levels).to(dev)
     params = list(field_.parameters())
     raw_offsets = None
     mesh_offsets = None
     limit = cfg.offset_limit  # content diagonal is 1 after normalising
     if cfg.offsets and surface is not None:  # a mesh: vertices move along their normals
-        if len(surface.face) != len(content):
-            raise InputError(f"surface has {len(surface.face)} samples, the content {len(content)} points")
+        if len(surface.face) != len(c):
+            raise InputError(f"surface has {len(surface.face)} samples, the content {len(c)} points")
         mesh_offsets = _MeshOffsets(surface, centre, scale, dtype)
+        if dev.type != "cpu":
+            for name in ("normals", "bary", "S", "m"):
+                setattr(mesh_offsets, name, getattr(mesh_offsets, name).to(dev))
+            mesh_offsets.raw = mesh_offsets.raw.detach().to(dev).requires_grad_(True)
         params.append(mesh_offsets.raw)
     elif cfg.offsets:
-        raw_offsets = torch.zeros_like(c.xyz, requires_grad=True)
+        raw_offsets = torch.zeros_like(cd.xyz, requires_grad=True)
         params.append(raw_offsets)
 
     def terms() -> dict[str, torch.Tensor]:
         rgb = field_()
-        xyz = c.xyz if raw_offsets is None else c.xyz + bounded_offsets(raw_offsets, limit)
+        xyz = cd.xyz if raw_offsets is None else cd.xyz + bounded_offsets(raw_offsets, limit)
         if mesh_offsets is not None:
             d = mesh_offsets.vertex_displacement(limit)
-            xyz = c.xyz + mesh_offsets.sample_displacement(d)
-        feats = net(xyz, c.normals, rgb, nb_c, **cache)
+            xyz = cd.xyz + mesh_offsets.sample_displacement(d)
+        feats = net(xyz, cd.normals, rgb, nb_c, **cache)
         out = {"range": 100.0 * ColourField.range_penalty(rgb)}
         for name in layers:
             if tap_weights[name] > 0:
@@ -321,24 +463,25 @@ def _transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface:
             out["palette"] = cfg.palette_weight * palette(rgb)
         if cfg.content_weight > 0:
             if content_set is not None:
-                out["content"] = cfg.content_weight * content_set(feats[content_layer])
+                out["content"] = cfg.content_weight * content_set(feats[ctx.content_layer])
             else:
-                out["content"] = cfg.content_weight * det_mean((feats[content_layer] - content_target) ** 2) / content_norm
+                out["content"] = cfg.content_weight * det_mean((feats[ctx.content_layer] - content_target) ** 2) \
+                    / content_norm
         if cfg.smooth_weight > 0 and nbr is not None:
             out["smooth"] = cfg.smooth_weight * _neighbour_mean_sq(rgb, nbr)
         if raw_offsets is not None and nbr is not None:  # kNN graph Laplacian: offset minus its neighbours' mean
-            off = (xyz - c.xyz) / h
+            off = (xyz - cd.xyz) / h
             out["offset_smooth"] = cfg.offset_smooth_weight * det_mean(((off - gather_rows(off, nbr).mean(1)) ** 2).sum(-1))
         if mesh_offsets is not None:  # the mesh's cotangent Laplacian, area-weighted
             out["offset_smooth"] = cfg.offset_smooth_weight * mesh_offsets.energy(d, h)
         return out
 
-    def refresh(step: int) -> bool:
+    def refresh(step_: int) -> bool:
         # new random slices every resample_every steps (L-BFGS): the sliced Wasserstein
         # estimate stays unbiased over the run; the optimiser restarts on the new objective
         nonlocal style_terms, palette
-        if not (cfg.optimizer == "lbfgs" and "swd" in style_loss and cfg.resample_every
-                and step % cfg.resample_every == 0):
+        if not (cfg.optimizer == "lbfgs" and "swd" in ctx.style_loss and cfg.resample_every
+                and step_ % cfg.resample_every == 0):
             return False
         state["round"] += 1
         style_terms, palette = make_terms(state["round"])
@@ -346,57 +489,23 @@ def _transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface:
 
     schedule = None
     if cfg.optimizer == "adam":  # cosine decay to a tenth: the stochastic slices then settle
-        schedule = lambda i: 0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(i, cfg.steps) / cfg.steps))  # noqa: E731
+        schedule = lambda i: 0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(i, steps) / steps))  # noqa: E731
 
     setup_seconds = time.perf_counter() - t_setup
-    run = minimise(params, terms, steps=cfg.steps, optimizer=cfg.optimizer, lr=cfg.lr, lbfgs_iter=cfg.lbfgs_iter,
+    run = minimise(params, terms, steps=steps, optimizer=cfg.optimizer, lr=cfg.lr, lbfgs_iter=cfg.lbfgs_iter,
                    tol=cfg.tol, patience=cfg.patience, schedule=schedule, refresh=refresh, progress=cfg.progress,
-                   desc="stylize")
-    # the result's dtype: the wider of the content's and the run's, so positions that did not
-    # move come back bit for bit
-    out_dtype = torch.float64 if torch.float64 in (dtype, content.xyz.dtype) else content.xyz.dtype
+                   desc=desc)
     with torch.no_grad():
         final = {k: float(v) for k, v in terms().items()}
-        rgb = field_().clamp(0, 1).to(out_dtype)
-        vertex_offsets = None
-        if mesh_offsets is not None:  # the samples follow the displaced mesh; normals: its face normals
-            from .mesh import _face_normals
+        rgb = field_().detach().cpu()
+    return _StageOut(run=run, rgb=rgb, final=final, setup_seconds=setup_seconds, step=step, style_points=len(s),
+                     regularity=regularity, n_free=field_.n_free,
+                     raw_offsets=None if raw_offsets is None else raw_offsets.detach().cpu(),
+                     mesh_offsets=mesh_offsets)
 
-            vertex_offsets = (mesh_offsets.vertex_displacement(limit).double() * scale).numpy()
-            moved_v = surface.mesh.vertices + vertex_offsets
-            xyz = (content.xyz.double() + torch.from_numpy(surface.matrix() @ vertex_offsets)).to(out_dtype)
-            normals = torch.from_numpy(_face_normals(moved_v, surface.mesh.faces)[surface.face]).to(out_dtype)
-        elif raw_offsets is None:
-            xyz, normals = content.xyz.to(out_dtype), content.normals.to(out_dtype)
-        else:  # in float64: large coordinates keep their precision
-            moved = bounded_offsets(raw_offsets, limit).double() * scale
-            xyz = (content.xyz.double() + moved).to(out_dtype)
-            normals = torch.from_numpy(geometry.estimate_normals(xyz.double().numpy())).to(out_dtype)
-            flip = (normals * content.normals.to(out_dtype)).sum(1) < 0
-            normals[flip] = -normals[flip]
-    result_cloud = PointCloud(xyz.detach(), normals.detach(), rgb.detach())
-    if run.stop_reason == "non-finite" and len(run.history) <= 1:
-        warnings.warn("the loss was not finite at the first step; the content is returned unchanged", stacklevel=3)
-    info: dict[str, Any] = {
-        "content_points": len(c),
-        "style_points": len(s),
-        "spacing": h,
-        "kernel_step": step,
-        "content_regularity": regularity,
-        "network": cfg.network,
-        "network_init": net.init,
-        "network_config": net.config,
-        "weights_sha256": net.weights_sha256,
-        "layers": layers,
-        "style_loss": style_loss,
-        "layer_weights": tap_weights,
-        "content_layer": content_layer,
-        "optimizer_resets": run.resets,
-        "evaluations": run.evaluations,
-        "step_seconds_median": float(np.median(run.step_seconds)) if run.step_seconds else None,
-        "free_colour_variables": field_.n_free,
-        "pointstyle": __version__,
-        "torch": torch.__version__,
-    }
-    return StyleResult(result_cloud, run.history, cfg, run.seconds, setup_seconds, run.stop_reason, final, info,
-                       method="pointstyle", vertex_offsets=vertex_offsets)
+
+def _to(nbh: Any, device: torch.device) -> Any:
+    """A prepared neighbourhood / pyramid on ``device`` (prepare builds it on the CPU)."""
+    if device.type == "cpu" or nbh is None:
+        return nbh
+    return nbh.to(device=device)
