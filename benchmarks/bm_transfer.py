@@ -1,19 +1,34 @@
-"""Benchmark: seconds per step, total seconds and peak memory of ``stylize``.
+"""Benchmark: what a run costs (setup, s/step, total, peak memory) and what it reaches, by point count.
 
-    python benchmarks/bm_transfer.py            # 10k and 100k points, default settings
-    python benchmarks/bm_transfer.py --quick    # 10k only, 20 steps
+    python benchmarks/bm_transfer.py                      # the table: 10k, 100k, 1M points, default settings
+    python benchmarks/bm_transfer.py --before TREE        # the same cases with the code in TREE (a checkout
+                                                          # of an older commit; 1M: 3 steps, total projected)
+    python benchmarks/bm_transfer.py --chart              # time to quality: default and the unwrap route,
+                                                          # several step budgets at each size
+    python benchmarks/bm_transfer.py --quick              # 10k only, 20 steps
 
 Content: the demo shape (``pointstyle.data.make_demo.demo_mesh``) sampled to N
-points with smooth colours; style: the shipped demo image. Each case runs in a
-fresh subprocess, so its peak resident memory (``ru_maxrss``) is its own; the
-figure includes the Python + torch baseline, reported separately. Seeds are
-fixed. Results: ``benchmarks/results/transfer.json`` and ``transfer.md``.
+points with smooth colours; style: the shipped demo image (256 x 256). Each case
+runs in a fresh subprocess, so its peak resident memory (``ru_maxrss``) is its
+own; the figure includes the Python + torch baseline (reported separately) and
+the content's creation. Seeds are fixed.
+
+Quality is scored on one evaluation sample per size: the content's points
+nearest the centroids of a voxel grid holding at most 25,000 of them
+(:func:`pointstyle.pyramid.subsample_to`, the density of one point per style
+pixel here), so 100k and 1M results are compared on the same footing, with
+:func:`pointstyle.evaluate_result` (``texture_ratio``, ``pattern``,
+``structure``; lower is nearer the style). Scoring time is not in the totals.
+
+Results: ``benchmarks/results/transfer*.json`` / ``.md``, the chart
+``benchmarks/results/time_to_quality.png``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -21,62 +36,181 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import RESULTS, machine, peak_rss_gib, write_json  # noqa: E402
 
+EVAL_POINTS = 25_000
 
-def run_case(n: int, steps: int, network: str, tol: float) -> dict:
+
+def _content(n: int):
     import torch
 
     import pointstyle as ps
     from pointstyle.data.make_demo import demo_mesh
-    from importlib import resources
 
-    base = peak_rss_gib()
     cloud = ps.PointCloud.from_trimesh(demo_mesh(), n, seed=0)
     xyz = cloud.xyz.double()
     t = (xyz - xyz.min(0).values) / (xyz.max(0).values - xyz.min(0).values)
-    cloud = cloud.with_rgb(torch.stack([0.35 + 0.45 * t[:, 0], 0.55 + 0.3 * t[:, 2], 0.8 - 0.4 * t[:, 1]], 1).float())
+    return cloud.with_rgb(torch.stack([0.35 + 0.45 * t[:, 0], 0.55 + 0.3 * t[:, 2], 0.8 - 0.4 * t[:, 1]], 1).float())
+
+
+def run_case(case: dict) -> dict:
+    import time
+    from importlib import resources
+
+    import torch
+
+    import pointstyle as ps
+
+    base = peak_rss_gib()
+    n, steps, method = case["points"], case["steps"], case.get("method", "pointstyle")
+    cloud = _content(n)
     with resources.as_file(resources.files("pointstyle") / "data" / "demo_style.png") as sp:
         style = ps.load(sp)
-    r = ps.stylize(cloud, style, steps=steps, network=network, tol=tol, progress=False, seed=0)
-    return {"points": n, "network": network, "steps": r.steps - 1, "stop_reason": r.stop_reason,
-            "setup_seconds": r.setup_seconds, "optimise_seconds": r.seconds,
-            "total_seconds": r.setup_seconds + r.seconds,
-            "seconds_per_step": r.seconds / max(r.steps - 1, 1),
-            "seconds_per_step_median": r.info["step_seconds_median"],
-            "style_points": r.info["style_points"], "free_colour_variables": r.info["free_colour_variables"],
-            "peak_rss_gib": peak_rss_gib(), "baseline_rss_gib": base, "final_loss": r.history[-1]}
+    t0 = time.perf_counter()
+    r = ps.stylize(cloud, style, method=method, steps=steps, progress=False, seed=0, **case.get("settings", {}))
+    wall = time.perf_counter() - t0
+    peak = peak_rss_gib()
+    taken = max(r.steps - 1, 1)
+    out = {**case, "steps_run": r.steps - 1, "stop_reason": r.stop_reason, "wall_seconds": wall,
+           "setup_seconds": r.setup_seconds, "optimise_seconds": r.seconds, "seconds_per_step": r.seconds / taken,
+           "working_points": r.info.get("working_points", n), "stages": r.info.get("stages"),
+           "threads": torch.get_num_threads(), "peak_rss_gib": peak, "baseline_rss_gib": base,
+           "final_loss": r.history[-1] if r.history else None}
+    if case.get("project_to"):  # a few steps measured, the whole run projected from them
+        out["projected_total_seconds"] = r.setup_seconds + case["project_to"] * out["seconds_per_step"]
+    if case.get("save"):  # scored by the caller, with this tree's metrics whatever tree ran the case
+        ps.save(r.cloud, case["save"])
+    return out
+
+
+def _score(n: int, result_path: str) -> dict:
+    from importlib import resources
+
+    import numpy as np
+    import torch
+
+    import pointstyle as ps
+    from pointstyle.prepare import normalise_cloud
+    from pointstyle.pyramid import subsample_to
+
+    content = _content(n)
+    result = ps.load(result_path)
+    style = ps.load(resources.files("pointstyle") / "data" / "demo_style.png")
+    c, _, _ = normalise_cloud(content, torch.float64)
+    idx = torch.from_numpy(np.asarray(subsample_to(c.xyz.numpy(), min(len(c), EVAL_POINTS))))
+    sub_c = ps.PointCloud(content.xyz[idx], content.normals[idx], content.rgb[idx])
+    sub_r = ps.PointCloud(result.xyz[idx], result.normals[idx], result.rgb[idx])
+    m = ps.evaluate_result(sub_c, style, sub_r)
+    return {"eval_points": len(idx), **{k: float(m[k]) for k in ("palette_ratio", "texture_ratio", "pattern",
+                                                                   "structure", "structure_ratio")}}
+
+
+def _run(case: dict, tree: str | None = None) -> dict:
+    import tempfile
+
+    env = dict(os.environ)
+    tmp = tempfile.TemporaryDirectory()
+    if case.pop("score", True):
+        case = {**case, "save": str(Path(tmp.name) / "result.ply")}
+    if tree:
+        env["PYTHONPATH"] = os.pathsep.join([tree, env.get("PYTHONPATH", "")])
+    out = subprocess.run([sys.executable, __file__, "--case", json.dumps(case)], capture_output=True, text=True,
+                         env=env)
+    if out.returncode != 0:
+        row = {**case, "error": out.stderr.strip().splitlines()[-1:]}
+    else:
+        row = json.loads(out.stdout.strip().splitlines()[-1])
+        if row.get("save"):
+            row.update(_score(row["points"], row.pop("save")))
+    tmp.cleanup()
+    print(json.dumps({k: v for k, v in row.items() if k != "stages"}), flush=True)
+    return row
+
+
+def _table(rows: list[dict]) -> str:
+    lines = ["| code | points | working | steps | setup s | s/step | total s | peak RSS GiB | texture ratio | pattern "
+             "| structure |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if "error" in r:
+            lines.append(f"| {r['label']} | {r['points']:,} | failed: {r['error']} | | | | | | | | |")
+            continue
+        total = (f"{r['projected_total_seconds']:.0f} (projected from {r['steps_run']} steps)"
+                 if r.get("projected_total_seconds") else f"{r['setup_seconds'] + r['optimise_seconds']:.1f}")
+        q = (f"{r['texture_ratio']:.3f} | {r['pattern']:.3f} | {r['structure']:.1f}" if "texture_ratio" in r
+             else "| |")
+        lines.append(f"| {r['label']} | {r['points']:,} | {r['working_points']:,} | {r['steps_run']} "
+                     f"| {r['setup_seconds']:.1f} | {r['seconds_per_step']:.3f} | {total} | {r['peak_rss_gib']:.2f} "
+                     f"| {q} |")
+    return "\n".join(lines) + "\n"
+
+
+def _chart(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    colours = {10_000: "tab:blue", 100_000: "tab:orange", 1_000_000: "tab:green"}
+    for key, ax, label in (("texture_ratio", axes[0], "texture ratio (lower: nearer the style)"),
+                           ("structure", axes[1], "structure distance (lower: nearer the style)")):
+        for (method, n), marker in [((m, n), "o" if m == "pointstyle" else "s")
+                                    for m in ("pointstyle", "unwrap-equirect") for n in colours]:
+            pts = sorted((r["wall_seconds"], r[key], r["steps"]) for r in rows
+                         if r.get("method", "pointstyle") == method and r["points"] == n and key in r)
+            if not pts:
+                continue
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], marker=marker, color=colours[n],
+                    linestyle="-" if method == "pointstyle" else "--",
+                    label=f"{'pointstyle (default)' if method == 'pointstyle' else 'unwrap-equirect'} {n:,}")
+            for p in pts:
+                ax.annotate(str(p[2]), (p[0], p[1]), fontsize=7, xytext=(3, 3), textcoords="offset points")
+        ax.set_xscale("log")
+        ax.set_xlabel("wall seconds (setup + optimisation; numbers: steps)")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.suptitle("Time to quality: demo shape + demo stripes, 2-core CPU", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--chart", action="store_true")
+    ap.add_argument("--before", metavar="TREE", help="run the table's cases with the package in TREE")
+    ap.add_argument("--settings", default=None, help="JSON of stylize settings for every case (the table)")
+    ap.add_argument("--tag", default=None, help="a name for the results files of --settings runs")
+    ap.add_argument("--sizes", default=None, help="comma-separated point counts (default 10000,100000,1000000)")
     ap.add_argument("--case", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.case:
-        n, steps, network, tol = json.loads(args.case)
-        print(json.dumps(run_case(n, steps, network, tol)))
+        print(json.dumps(run_case(json.loads(args.case))))
         return
-    cases = [(10_000, 20, "local", 0.0)] if args.quick else [
-        (10_000, 150, "local", 1e-4), (100_000, 150, "local", 1e-4), (10_000, 150, "patch", 1e-4)]
-    rows = []
-    for case in cases:
-        out = subprocess.run([sys.executable, __file__, "--case", json.dumps(case)], capture_output=True, text=True)
-        if out.returncode != 0:
-            rows.append({"points": case[0], "network": case[2], "error": out.stderr.strip().splitlines()[-1:]})
-        else:
-            rows.append(json.loads(out.stdout.strip().splitlines()[-1]))
-        print(rows[-1], flush=True)
-    name = "transfer_quick" if args.quick else "transfer"
-    path = write_json(f"{name}.json", {"machine": machine(), "cases": rows})
-    lines = ["| points | network | steps | stop | setup s | s/step (mean / median) | total s | peak RSS GiB |",
-             "|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        if "error" in r:
-            lines.append(f"| {r['points']} | {r['network']} | failed: {r['error']} | | | | | |")
-            continue
-        lines.append(f"| {r['points']} | {r['network']} | {r['steps']} | {r['stop_reason']} | {r['setup_seconds']:.1f} "
-                     f"| {r['seconds_per_step']:.3f} / {r['seconds_per_step_median']:.3f} | {r['total_seconds']:.1f} "
-                     f"| {r['peak_rss_gib']:.2f} |")
-    (RESULTS / f"{name}.md").write_text("\n".join(lines) + "\n")
+    sizes = [int(s) for s in args.sizes.split(",")] if args.sizes else [10_000, 100_000, 1_000_000]
+    if args.quick:
+        rows = [_run({"label": "quick", "points": 10_000, "steps": 20, "score": False})]
+        (RESULTS / f"transfer_quick.md").write_text(_table(rows))
+        name = "transfer_quick"
+    elif args.chart:
+        cases = [{"label": "chart", "points": n, "steps": k} for n in sizes for k in (20, 50, 150, 400)]
+        cases += [{"label": "chart", "method": "unwrap-equirect", "points": n, "steps": k} for n in sizes
+                  for k in (25, 100, 300)]
+        rows = [_run(c) for c in cases]
+        name = "transfer_chart"
+        _chart(rows, RESULTS / "time_to_quality.png")
+    else:
+        label = "before" if args.before else "after"
+        if args.settings:
+            label = args.tag or "variant"
+        cases = [{"label": label, "points": n, "steps": 150, "settings": json.loads(args.settings or "{}")}
+                 for n in sizes]
+        if args.before:  # 150 steps on every one of 1M points would take over an hour: 3, projected
+            cases = [c if c["points"] < 1_000_000 else {**c, "steps": 3, "project_to": 150, "score": False}
+                     for c in cases]
+        rows = [_run(c, args.before) for c in cases]
+        name = f"transfer_{label}"
+        (RESULTS / f"{name}.md").write_text(_table(rows))
+    path = write_json(f"{name}.json", {"machine": machine(), "cases": rows, "tree": args.before})
     print(path)
 
 

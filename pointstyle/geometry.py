@@ -83,6 +83,10 @@ def estimate_normals(xyz: np.ndarray, k: int = 16) -> np.ndarray:
     return normals / length
 
 
+#: above this many points, :func:`point_spacing` reads the density around a seeded subset of this size
+_SPACING_QUERIES = 65_536
+
+
 def point_spacing(xyz: np.ndarray | torch.Tensor, k: int = 16) -> float:
     """The sampling length of a surface cloud: ``sqrt(area per point)``.
 
@@ -101,7 +105,9 @@ def point_spacing(xyz: np.ndarray | torch.Tensor, k: int = 16) -> float:
     if len(x) < 2:
         raise ValueError(f"point spacing needs at least 2 points, got {len(x)}")
     kk = int(min(k, len(x) - 1))
-    d, _ = cKDTree(x).query(x, k=kk + 1)
+    # the median density of a large cloud is well estimated around a seeded subset of its points
+    q = x if len(x) <= _SPACING_QUERIES else x[np.random.default_rng(0).choice(len(x), _SPACING_QUERIES, replace=False)]
+    d, _ = cKDTree(x).query(q, k=kk + 1, workers=-1)
     dk = d[:, kk]
     positive = dk[dk > 0]
     if len(positive) == 0:
@@ -114,7 +120,11 @@ def grid_subsample(xyz: np.ndarray, voxel: float) -> np.ndarray:
     the point nearest its voxel's centroid (deterministic, sorted)."""
     x = np.asarray(xyz, dtype=np.float64)
     keys = np.floor((x - x.min(0)) / voxel).astype(np.int64)
-    _, inv = np.unique(keys, axis=0, return_inverse=True)
+    span = keys.max(0) + 1
+    if float(np.prod(span.astype(np.float64))) < 2.0 ** 62:  # one int64 per voxel: a 1-D unique, 10x faster
+        _, inv = np.unique((keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2], return_inverse=True)
+    else:
+        _, inv = np.unique(keys, axis=0, return_inverse=True)
     inv = inv.reshape(-1)
     m = int(inv.max()) + 1
     counts = np.bincount(inv, minlength=m).astype(np.float64)

@@ -78,16 +78,17 @@ def detail_spacing(style: PointCloud, style_scale: float, flat: bool) -> float:
     return point_spacing(x) / max(diag, 1e-300) * float(style_scale)
 
 
-def subsample_to(xyz: np.ndarray, target: int) -> np.ndarray:
+def subsample_to(xyz: np.ndarray, target: int, spacing: Optional[float] = None) -> np.ndarray:
     """Sorted indices of about ``target`` points of ``xyz`` spread evenly over the surface: one
     per voxel (the point nearest the voxel's centroid, :func:`pointstyle.geometry.grid_subsample`),
-    the voxel size found by a few secant steps on the count (within 5 %)."""
+    the voxel size found by a few secant steps on the count (within 5 %). ``spacing``: the cloud's
+    :func:`~pointstyle.geometry.point_spacing`, if known."""
     n = len(xyz)
     if target >= n:
         return np.arange(n)
     x = np.asarray(xyz, dtype=np.float64)
     # a surface's voxel count goes as 1 / size^2: start from that and correct
-    area = point_spacing(x) ** 2 * n
+    area = (point_spacing(x) if spacing is None else spacing) ** 2 * n
     size = math.sqrt(area / max(target, 1))
     best = None
     for _ in range(6):
@@ -126,7 +127,7 @@ def plan_stages(xyz: np.ndarray, spacing: float, detail: Optional[float], steps:
     min_points = MIN_STAGE_POINTS if min_points is None else min_points
     if detail is not None and detail > DENSER * spacing:
         s = detail
-        working = subsample_to(xyz, int(round(_MARGIN * n * (spacing / detail) ** 2)))
+        working = subsample_to(xyz, int(round(_MARGIN * n * (spacing / detail) ** 2)), spacing)
     else:
         s, working = spacing, np.arange(n)
     if steps < MIN_PYRAMID_STEPS or len(pyramid) == 1:
@@ -144,7 +145,8 @@ def plan_stages(xyz: np.ndarray, spacing: float, detail: Optional[float], steps:
         if m < min_points or k + carry <= 0:
             carry += k
             continue
-        stages.append(Stage(working[subsample_to(xyz[working], m)], s * math.sqrt(f), int(k + carry)))
+        stages.append(Stage(working[subsample_to(xyz[working], m, s / math.sqrt(_MARGIN))], s * math.sqrt(f),
+                            int(k + carry)))
         carry = 0
     stages.append(Stage(working, s, int(raw[-1] + carry)))  # the finest stage always runs
     return stages, working, s
