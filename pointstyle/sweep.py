@@ -749,7 +749,9 @@ def run_sweep(config: Union[PathLike, Mapping[str, Any]], out_dir: PathLike, *, 
         f"{len(todo)} to run ({'ray ' + ray if ray else 'in this process' if workers == 1 else f'{workers} workers'}"
         f", {cfg.threads} thread(s) each)")
     tasks = [_task(r) for r in todo]
-    if ray is not None:
+    if not tasks:  # nothing to run: start no executor (a local Ray cluster takes seconds to start)
+        results = iter(())
+    elif ray is not None:
         results = _ray_results(tasks, ray, workers, cfg.threads)
     elif workers == 1:
         results = _local_results(tasks)
@@ -861,6 +863,13 @@ def _metric(rec: dict[str, Any], metric: str) -> float:
     return v if math.isfinite(v) else float("nan")
 
 
+def _fit(d: Any, text: str, width: float) -> str:
+    """``text`` cut to ``width`` pixels in ``d``'s font (a caption must not run into the next tile)."""
+    while text and d.textlength(text) > width:
+        text = text[:-1]
+    return text
+
+
 def contact_sheet(out: Path, layout: list[dict], recs: dict[str, dict], cfg: SweepConfig, path: Path) -> Path:
     """The first view of each run's render in a labelled rows x columns grid, one block per panel."""
     import numpy as np
@@ -894,20 +903,27 @@ def contact_sheet(out: Path, layout: list[dict], recs: dict[str, dict], cfg: Swe
                     continue
                 rec = recs[keys[0]]
                 png = out / "runs" / f"{keys[0]}.png"
-                if rec.get("status") == "error" or not png.exists():
+                if rec.get("status") == "error":
                     d.rectangle([x + 2, y + 2, x + cs - 3, y + cs - 3], outline=(200, 60, 60))
                     d.text((x + 8, y + cs // 2 - 8), f"failed: {rec.get('error_type', '?')}"[:cs // 6],
                            fill=(200, 40, 40))
+                    continue
+                if not png.exists():  # a finished run whose render was deleted (the JSON is the resume key)
+                    d.rectangle([x + 2, y + 2, x + cs - 3, y + cs - 3], outline=(170, 170, 170))
+                    d.text((x + 8, y + cs // 2 - 8), "no render"[:cs // 6], fill=(120, 120, 120))
                     continue
                 tile = Image.open(png).convert("RGB")
                 tile = tile.crop((0, 0, tile.height, tile.height)).resize((cs, cs))
                 img.paste(tile, (x, y))
                 v = _metric(rec, cfg.metric)
                 status = rec.get("status", "")
-                text = f"{cfg.metric} {v:.3g}" if math.isfinite(v) else ""
-                if status not in ("ok", ""):
+                value = f"{v:.3g}" if math.isfinite(v) else ""
+                text = f"{cfg.metric} {value}".strip()
+                if status not in ("ok", ""):  # the status, and the value without the metric's name if need be
                     text = f"{status} {text}"
-                d.text((x + 4, y + cs + 2), text[:cs // 5 + 4], fill=(0, 0, 0) if status == "ok" else (200, 40, 40))
+                    if d.textlength(text) > cs - 6:
+                        text = f"{status} {value}".strip()
+                d.text((x + 4, y + cs + 2), _fit(d, text, cs - 6), fill=(0, 0, 0) if status == "ok" else (200, 40, 40))
         blocks.append(np.asarray(img))
     width = max(b.shape[1] for b in blocks)
     caption = Image.new("RGB", (width, 22), (255, 255, 255))

@@ -108,6 +108,58 @@ def test_retry_failed_reruns_only_the_failure(done, config, tmp_path):
     assert (res["ran"], res["skipped"], res["failed"]) == (1, 2, 1)
 
 
+
+def test_deleted_run_reruns_alone_and_a_lost_render_is_not_a_failure(done, config, tmp_path, monkeypatch):
+    import shutil
+
+    from PIL import ImageDraw
+
+    out, _ = done
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    gone, kept = [r for r in _rows(copy / "runs.csv") if r["status"] != "error"]
+    for p in (copy / "runs").glob(f"{gone['key']}.*"):  # the whole run: it is run again
+        p.unlink()
+    (copy / "runs" / f"{kept['key']}.png").unlink()  # only its render: the JSON (the resume key) keeps it done
+    texts = []
+    real_text = ImageDraw.ImageDraw.text
+    monkeypatch.setattr(ImageDraw.ImageDraw, "text",
+                        lambda self, xy, text, *a, **k: texts.append(text) or real_text(self, xy, text, *a, **k))
+    res = sweep.run_sweep(config, copy, workers=1, log=None)
+    assert (res["ran"], res["skipped"], res["failed"]) == (1, 2, 0)
+    assert _rows(copy / "runs.csv") == _rows(out / "runs.csv")  # the rerun gives the same row
+    # the sheet marks the lost render as such, not as a failure (only the real failure says "failed")
+    assert any(t.startswith("no rend") for t in texts)
+    assert sum(t.startswith("failed") for t in texts) == 1
+
+
+def test_rerun_with_nothing_to_run_starts_no_ray(done, config, monkeypatch):
+    out, _ = done
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: object() if name == "ray" else real(name, *a))
+    monkeypatch.setattr(sweep, "_ray_results", lambda *a, **k: pytest.fail("started Ray with nothing to run"))
+    res = sweep.run_sweep(config, out, workers=1, ray="local", log=None)
+    assert (res["ran"], res["skipped"]) == (0, 3)
+
+
+def test_sheet_caption_fits_its_tile(tmp_path, monkeypatch):
+    from PIL import Image, ImageDraw
+
+    (tmp_path / "runs").mkdir()
+    Image.new("RGB", (240, 120), (200, 200, 200)).save(tmp_path / "runs" / "k.png")
+    cfg = sweep.load_config({"sweep": {"metric": "chamfer_rel", "render_size": 120}})
+    layout = [{"title": "", "rows": ["r"], "cols": ["c"], "cells": {("r", "c"): ["k"]}, "row_keys": ["a"],
+               "col_keys": ["b"]}]
+    drawn = []
+    real_text = ImageDraw.ImageDraw.text
+    monkeypatch.setattr(ImageDraw.ImageDraw, "text",
+                        lambda self, xy, text, *a, **k: drawn.append((self, xy, text)) or real_text(self, xy, text,
+                                                                                                    *a, **k))
+    sweep.contact_sheet(tmp_path, layout, {"k": {"status": "noise-sphere", "chamfer_rel": 0.0917}}, cfg,
+                        tmp_path / "sheet.png")
+    (d, _, caption), = [x for x in drawn if "noise-sphere" in x[2]]
+    assert "0.0917" in caption and d.textlength(caption) <= 120 - 6
+
 # one run that works and the one that fails, each on its own worker (the in-process rows are the reference)
 TWO = {"layers": ["conv3", "nope"]}
 
