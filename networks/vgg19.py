@@ -305,7 +305,7 @@ class VGG19Net(TapNetwork):
         if isinstance(h, bool) or not isinstance(h, numbers.Real) or not (math.isfinite(h) and h > 0):
             raise ConfigError(f"spacing must be a positive number, got {spacing!r}")
         h = float(h)
-        _, nbr = cKDTree(x).query(x, k=min(self.k, n))
+        _, nbr = cKDTree(x).query(x, k=min(self.k, n), workers=-1)
         v = tangent_field(x, nrm, np.asarray(nbr).reshape(n, -1)[:, 1:], up=d)
         u = np.cross(v, nrm)
         xs, fr = [x], [np.stack([u, v, nrm], axis=1)]
@@ -343,7 +343,7 @@ class VGG19Net(TapNetwork):
             # pooling: the fine points within the disc of a 2x2 block's area, at least the nearest
             radius = 2 * s_fine / math.sqrt(math.pi)
             mm = int(min(32, len(fine)))
-            dist, idx = cKDTree(fine).query(cx, k=mm)
+            dist, idx = cKDTree(fine).query(cx, k=mm, workers=-1)
             dist, idx = dist.reshape(m, mm), idx.reshape(m, mm)
             inside = dist <= radius
             inside[:, 0] = True
@@ -359,7 +359,7 @@ class VGG19Net(TapNetwork):
             off = ii.reshape(-1)[:, None] * pf[:, None, 0, :] - jj.reshape(-1)[:, None] * pf[:, None, 1, :]
             q = (px[:, None, :] + s * off).reshape(-1, 3)  # (9 N_l, 3), row 9 i + k
             kk = int(min(4, len(px)))
-            dist, idx = cKDTree(px).query(q, k=kk)
+            dist, idx = cKDTree(px).query(q, k=kk, workers=-1)
             dist, idx = dist.reshape(len(q), kk), idx.reshape(len(q), kk)
             w = 1.0 / np.maximum(dist, 1e-12) ** 2
             snap = dist[:, 0] < 1e-3 * s

@@ -62,7 +62,7 @@ class ColourField(nn.Module):
                 continue
             sel = grid_subsample(x, spacing * 2 ** lv)
             kk = int(min(k, len(sel)))
-            d, i = cKDTree(x[sel]).query(x, k=kk)
+            d, i = cKDTree(x[sel]).query(x, k=kk, workers=-1)
             d = np.asarray(d).reshape(n, kk)
             i = np.asarray(i).reshape(n, kk)
             w = 1.0 / np.maximum(d, 1e-9 * spacing)

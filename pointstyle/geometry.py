@@ -190,7 +190,7 @@ def knn(query: np.ndarray, points: np.ndarray, k: int, *, exclude_self: bool = F
     if k > n_avail:
         raise ValueError(f"k={k} neighbours requested but the cloud has only {n_avail} other point(s)")
     kk = k + (1 if exclude_self else 0)
-    d, i = cKDTree(points).query(query, k=kk)
+    d, i = cKDTree(points).query(query, k=kk, workers=-1)
     if kk == 1:
         d, i = d[:, None], i[:, None]
     if exclude_self:
@@ -353,7 +353,7 @@ def build_neighbourhoods(
         if kk < k:  # a tiny coarse level: repeat the nearest to keep (N, k)
             idx = np.concatenate([idx, np.repeat(idx[:, :1], k - kk, axis=1)], axis=1)
         index[(a, b)] = torch.from_numpy(idx.astype(np.int64)).to(xyz.device)
-    _, nbr = cKDTree(x).query(x, k=min(k, n))
+    _, nbr = cKDTree(x).query(x, k=min(k, n), workers=-1)
     t = tangent_field(x, nrm, np.asarray(nbr).reshape(n, -1)[:, 1:], up=up)
     b = np.cross(nrm, t)
     frames = torch.from_numpy(np.stack([t, b, nrm], axis=1)).to(dtype=xyz.dtype, device=xyz.device)

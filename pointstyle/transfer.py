@@ -430,7 +430,7 @@ def _run_stage(ctx: _Context, c: PointCloud, init_rgb: torch.Tensor, h: float, s
         x_np = c.xyz.double().numpy()
         nbr = torch.from_numpy(geometry.knn(x_np, x_np, 8, exclude_self=True)[1]).to(dev)
 
-    field_ = ColourField(c.xyz, init_rgb.to(dtype), h, cfg.colour_levels).to(dev)
+    field_ = ColourField(c.xyz, init_rgb.to(dtype=dtype, device=dev), h, cfg.colour_levels)  # built on rgb's device
     params = list(field_.parameters())
     raw_offsets = None
     mesh_offsets = None
