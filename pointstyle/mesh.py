@@ -24,12 +24,16 @@ vertex order:
    stylised samples' colours at the 3-D point that texel maps to (libigl
    ``point_mesh_squared_distance`` in UV space, then the four nearest samples),
    so the texture keeps the samples' resolution rather than the vertices'.
-4. **Offsets** (``offsets=True``) move each *vertex* along its normal (libigl
-   ``per_vertex_normals``); samples follow their face's vertices
-   (barycentrically), so the optimised samples and the displaced mesh agree.
-   The displacement is regularised by :func:`smoothness_operator`, built from
-   libigl's cotangent Laplacian and Voronoi mass matrix (``igl.cotmatrix``,
-   ``igl.massmatrix``). After the run the displacement is scaled back (halved
+4. **Offsets** (``offsets=True``) give each *vertex* a height along its normal
+   (libigl ``per_vertex_normals``); that normal displacement is smoothed over
+   the vertices within a few sample spacings (a Gaussian), and samples follow
+   their face's vertices (barycentrically), so the optimised samples and the
+   displaced mesh agree. The samples' displacement is regularised as a cloud's
+   (its kNN graph), and a barrier keeps faces from folding
+   (``pointstyle.transfer._MeshOffsets`` says why: the cotangent-Laplacian
+   energy of :func:`smoothness_operator`, the first regulariser, stalled the
+   optimisation on meshes with slivers; it stays as a measure,
+   :func:`laplacian_energy`). After the run the displacement is scaled back (halved
    up to 10 times) if it flips a face (:func:`flipped_faces`) or adds a
    self-intersecting pair of faces (:func:`self_intersection_pairs`; a mesh
    may come with some: pyvista's ant has 122, its legs through its body; those

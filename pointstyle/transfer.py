@@ -162,36 +162,83 @@ def _sparse(matrix: Any, dtype: torch.dtype) -> torch.Tensor:
 
 
 class _MeshOffsets:
-    """Offsets of a mesh content: one height per vertex along its libigl vertex normal
-    (bounded by ``limit`` through a tanh), samples moved barycentrically with their face's
-    vertices, and the offset regulariser ``sum(m * |S d / h|^2)`` with ``S``, ``m`` from
-    :func:`pointstyle.mesh.smoothness_operator` (cotangent Laplacian and mass matrix)."""
+    """Offsets of a mesh content: one height per vertex along its libigl vertex normal (bounded by
+    ``limit`` through a tanh), that normal displacement smoothed over the vertices within a few
+    sample spacings, samples moved barycentrically with their face's vertices.
 
-    def __init__(self, surface: Any, centre: torch.Tensor, scale: torch.Tensor, dtype: torch.dtype) -> None:
+    Why this shape (issue 14; ``benchmarks/results/mesh.md``): the first version regularised the
+    heights with the cotangent-Laplacian energy ``sum(m * |S d / h|^2)``
+    (:func:`pointstyle.mesh.smoothness_operator`). In units of the sample spacing ``h`` that energy
+    is ``~16 (l / h)^4`` times the cloud's kNN term for the same smooth field (``l``: the mean
+    edge; 270-400x on pyvista's nut), and on a mesh with slivers and tiny faces (pyvista's ant:
+    face areas over six decades, 10 % of faces of quality < 0.04, cotangent weights to 280)
+    its ``M^-1 L`` reaches 1e5: the heights' curvature was ~1e4 times the style's, and the joint
+    L-BFGS stalled, colours included. Measured there, the regulariser is now:
+
+    - the cloud's own term on the *samples'* displacement (:meth:`offset_smooth`, same weight and
+      units as for a cloud with free offsets, which converges);
+    - the normal displacement smoothed with a Gaussian of radius ``smooth_radius`` sample spacings
+      (:attr:`K`, row-normalised, so a length stays < ``limit``): on the ant even a uniform
+      inflation along the raw vertex normals by 0.002 of the diagonal flips 12 faces, the
+      smoothed one none up to 0.01; detail finer than the samples is invisible to the style
+      anyway;
+    - a fold barrier (:meth:`fold`): zero unless a face's normal shrinks below ``tau`` of its
+      rest length along its rest direction; near-degenerate faces would flip under any sizable
+      non-linear displacement.
+    """
+
+    smooth_radius = 4.0  # in sample spacings
+    fold_weight = 100.0
+    # heights are 0.3 x the variable: the colour / height balance of the joint L-BFGS. On the ant,
+    # 30 steps: 0.1 -> loss 0.275, max height 0.0063 of the diagonal; 0.2 -> 0.296, 0.0086; 0.3 -> 0.346,
+    # 0.0122; 1 -> 4.38 (colours slowed); colours only 0.237. Per-vertex gains by sample count were worse.
+    gain = 0.3
+
+    def __init__(self, surface: Any, centre: torch.Tensor, scale: torch.Tensor, h: float, dtype: torch.dtype
+                 ) -> None:
+        import scipy.sparse as sp
+        from scipy.spatial import cKDTree
+
         from . import mesh as mesh_
 
         v = (surface.mesh.vertices - centre.numpy()) / float(scale)  # the normalised frame of the run
-        f = surface.mesh.faces
+        f = np.ascontiguousarray(surface.mesh.faces, dtype=np.int64)
         self.normals = torch.from_numpy(mesh_.vertex_normals(v, f)).to(dtype)
         self.bary = _sparse(surface.matrix(), dtype)
-        S, m = mesh_.smoothness_operator(v, f)
-        self.S = _sparse(S, dtype)
-        self.m = torch.from_numpy(m).to(dtype)
+        r = self.smooth_radius * h
+        tree = cKDTree(v)
+        near = tree.sparse_distance_matrix(tree, 2.0 * r, output_type="coo_matrix")  # no zero distances
+        W = sp.coo_matrix((np.exp(-(near.data / r) ** 2), (near.row, near.col)), shape=(len(v), len(v))).tocsr()
+        W = W + sp.identity(len(v), format="csr")
+        self.K = _sparse(sp.diags(1.0 / np.asarray(W.sum(1)).ravel()) @ W, dtype)
+        self.v = torch.from_numpy(np.ascontiguousarray(v)).to(dtype)
+        self.faces = torch.from_numpy(f)
+        c0 = self._cross(self.v)
+        self.rest = c0 / (c0 ** 2).sum(-1, keepdim=True).clamp_min(1e-300)  # c0 / |c0|^2
         self.raw = torch.zeros(len(v), 1, dtype=dtype, requires_grad=True)
-        # heights are 0.1 x the variable: a vertex gathers the gradients of every sample on its faces, and at
-        # gain 1 L-BFGS stalled on pyvista's ant (loss unchanged over 5 steps, colours frozen); 0.1 lets
-        # colours and heights both move (8.08 -> 7.39 in 8 steps there; 0.01 froze the heights instead)
-        self.gain = 0.1
+
+    def _cross(self, v: torch.Tensor) -> torch.Tensor:
+        a, b, c = v[self.faces[:, 0]], v[self.faces[:, 1]], v[self.faces[:, 2]]
+        return torch.cross(b - a, c - a, dim=-1)
 
     def vertex_displacement(self, limit: float) -> torch.Tensor:
-        return limit * torch.tanh(self.raw * self.gain / limit) * self.normals
+        heights = limit * torch.tanh(self.raw * self.gain / limit)
+        return torch.sparse.mm(self.K, heights * self.normals)
 
     def sample_displacement(self, d: torch.Tensor) -> torch.Tensor:
         return torch.sparse.mm(self.bary, d)
 
-    def energy(self, d: torch.Tensor, h: float) -> torch.Tensor:
-        sd = torch.sparse.mm(self.S, d / h)
-        return (self.m * (sd ** 2).sum(-1)).sum()
+    @staticmethod
+    def offset_smooth(moved: torch.Tensor, nbr: torch.Tensor, h: float) -> torch.Tensor:
+        """The cloud's kNN term on the samples' displacement ``moved`` (in units of ``h``)."""
+        off = moved / h
+        return det_mean(((off - gather_rows(off, nbr).mean(1)) ** 2).sum(-1))
+
+    def fold(self, d: torch.Tensor, tau: float = 0.5) -> torch.Tensor:
+        """Mean over faces of ``relu(tau - c1 . c0 / |c0|^2)^2 / tau^2`` (``c``: the cross product of
+        two edges at rest and displaced): 0 until a face shrinks or turns to ``tau``."""
+        s = (self._cross(self.v + d) * self.rest).sum(-1)
+        return det_mean(torch.relu(tau - s) ** 2) / tau ** 2
 
 
 def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface: Optional[Any] = None
@@ -204,8 +251,9 @@ def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface: 
         cfg: the settings.
         surface: for a mesh content, the :class:`~pointstyle.mesh.MeshSamples` that ``content``
             is (``surface.cloud``). With ``offsets=True`` the mesh's *vertices* then move, each
-            along its normal, the samples with them, regularised by the mesh's cotangent
-            Laplacian; ``result.vertex_offsets`` is their ``(V, 3)`` displacement. Without a
+            along its (smoothed) normal, the samples with them, regularised as a cloud's samples
+            are, with a fold barrier (see ``_MeshOffsets``); ``result.vertex_offsets`` is their
+            ``(V, 3)`` displacement. Without a
             surface the offsets are free 3-D vectors per point, regularised on the kNN graph.
 
     Returns:
@@ -438,9 +486,9 @@ def _run_stage(ctx: _Context, c: PointCloud, init_rgb: torch.Tensor, h: float, s
     if cfg.offsets and surface is not None:  # a mesh: vertices move along their normals
         if len(surface.face) != len(c):
             raise InputError(f"surface has {len(surface.face)} samples, the content {len(c)} points")
-        mesh_offsets = _MeshOffsets(surface, centre, scale, dtype)
+        mesh_offsets = _MeshOffsets(surface, centre, scale, h, dtype)
         if dev.type != "cpu":
-            for name in ("normals", "bary", "S", "m"):
+            for name in ("normals", "bary", "K", "v", "faces", "rest"):
                 setattr(mesh_offsets, name, getattr(mesh_offsets, name).to(dev))
             mesh_offsets.raw = mesh_offsets.raw.detach().to(dev).requires_grad_(True)
         params.append(mesh_offsets.raw)
@@ -472,8 +520,9 @@ def _run_stage(ctx: _Context, c: PointCloud, init_rgb: torch.Tensor, h: float, s
         if raw_offsets is not None and nbr is not None:  # kNN graph Laplacian: offset minus its neighbours' mean
             off = (xyz - cd.xyz) / h
             out["offset_smooth"] = cfg.offset_smooth_weight * det_mean(((off - gather_rows(off, nbr).mean(1)) ** 2).sum(-1))
-        if mesh_offsets is not None:  # the mesh's cotangent Laplacian, area-weighted
-            out["offset_smooth"] = cfg.offset_smooth_weight * mesh_offsets.energy(d, h)
+        if mesh_offsets is not None:  # the cloud's term on the samples, and no fold (see _MeshOffsets)
+            out["offset_smooth"] = cfg.offset_smooth_weight * mesh_offsets.offset_smooth(xyz - cd.xyz, nbr, h)
+            out["fold"] = mesh_offsets.fold_weight * mesh_offsets.fold(d)
         return out
 
     def refresh(step_: int) -> bool:

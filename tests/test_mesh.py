@@ -222,29 +222,70 @@ def test_offsets_move_vertices_along_normals_smoothly_without_flips():
     style = as_cloud(_cloud_array(3000, 3)[:, :6], "s")
     kw = dict(steps=6, mesh_samples=1500, network="patch", offsets=True, progress=False, seed=0)
     r = ps.stylize(m, style, **kw)
-    free = ps.stylize(m, style, offset_smooth_weight=0.0, **kw)
     info = r.info["mesh"]
     assert info["flipped_faces"]["after"] == 0
     assert info["self_intersections"] == {"before": 0, "after": 0, "added": 0}
     assert info["watertight"] == {"before": True, "after": True} and r.mesh.is_watertight
     assert np.array_equal(r.mesh.faces, m.faces)
     d = r.vertex_offsets
-    assert np.abs(d).max() > 0
+    length = np.linalg.norm(d, axis=1)
+    assert length.max() > 1e-3 * 2.0  # the diagonal is 2 (a unit sphere): the heights move
     n = M.vertex_normals(m.vertices, m.faces)
-    along = (d * n).sum(1, keepdims=True) * n
-    np.testing.assert_allclose(d, along, atol=1e-6 * np.abs(d).max())  # along the normals (float32 run)
+    cos = np.abs((d * n).sum(1)) / np.maximum(length, 1e-300)
+    assert cos.min() > 0.98, cos.min()  # along the normals (the normal displacement is smoothed, a few degrees)
     np.testing.assert_allclose(np.asarray(r.mesh.vertices), m.vertices + d, atol=1e-12)
-    e_reg = M.laplacian_energy(m.vertices, m.faces, d) / max(float((d ** 2).sum(1).mean()), 1e-300)
-    e_free = M.laplacian_energy(m.vertices, m.faces, free.vertex_offsets) / float(
-        (free.vertex_offsets ** 2).sum(1).mean())
-    assert e_reg < e_free, (e_reg, e_free)  # relative roughness: lower with the regulariser
-    assert M.laplacian_energy(m.vertices, m.faces, d) < M.laplacian_energy(m.vertices, m.faces, free.vertex_offsets)
+    # smooth: relative Laplacian energy far below that of random heights along the normals
+    e_reg = M.laplacian_energy(m.vertices, m.faces, d) / float((d ** 2).sum(1).mean())
+    noise = np.random.default_rng(0).normal(size=(len(n), 1)) * n
+    e_noise = M.laplacian_energy(m.vertices, m.faces, noise) / float((noise ** 2).sum(1).mean())
+    assert e_reg < 0.01 * e_noise, (e_reg, e_noise)
     # the samples sit on the displaced mesh
     import igl
 
     d2 = igl.point_mesh_squared_distance(r.cloud.xyz.double().numpy(), np.asarray(r.mesh.vertices),
                                          np.asarray(r.mesh.faces, dtype=np.int64))[0]
     assert np.sqrt(d2).max() < 1e-6
+
+
+def _slivered_sphere(every: int = 3, w: float = 0.02):
+    """An icosphere (subdivisions 2) with every ``every``-th face split at a point near one of its
+    edges: two slivers each (quality ~0.02), as in pyvista's ant; watertight, 269 vertices."""
+    m = trimesh.creation.icosphere(subdivisions=2)
+    v, f = np.asarray(m.vertices), np.asarray(m.faces)
+    keep, extra_v, extra_f = [], [], []
+    for i, (a, b, c) in enumerate(f):
+        if i % every:
+            keep.append((a, b, c))
+            continue
+        k = len(v) + len(extra_v)
+        extra_v.append((0.5 - w / 2) * v[a] + (0.5 - w / 2) * v[b] + w * v[c])
+        extra_f += [(a, b, k), (b, c, k), (c, a, k)]
+    return trimesh.Trimesh(np.vstack([v, extra_v]), np.array(keep + extra_f), process=False)
+
+
+def test_offsets_on_a_mesh_with_slivers_take_the_style_and_move():
+    """Issue 14: with one height per vertex regularised by the cotangent-Laplacian energy, the joint
+    L-BFGS stalled on meshes with slivers (pyvista's ant; here 5.91 -> 5.57 in 8 steps, heights
+    0.0003 of the diagonal, while colours alone reach 1.19). The offsets run must now lower the
+    style loss as much as colours alone, move the heights, and still flip nothing."""
+    m = _slivered_sphere()
+    assert m.is_watertight
+    style = as_cloud(_cloud_array(3000, 3)[:, :6], "s")
+    kw = dict(steps=8, mesh_samples=2000, network="patch", progress=False, seed=0)
+    r = ps.stylize(m, style, offsets=True, **kw)
+    colours = ps.stylize(m, style, **kw)
+
+    def style_loss(res):
+        return sum(v for k, v in res.losses.items() if k.startswith("style/") or k == "palette")
+
+    assert r.history[-1] < 0.4 * r.history[0], r.history
+    assert style_loss(r) < 1.1 * style_loss(colours), (style_loss(r), style_loss(colours))
+    info = r.info["mesh"]
+    assert info["offset_max_over_diagonal"] > 0.005, info["offset_max_over_diagonal"]
+    assert info["offset_scale"] == 1.0  # no back-off was needed
+    assert info["flipped_faces"]["after"] == 0
+    assert info["self_intersections"]["added"] == 0
+    assert info["watertight"] == {"before": True, "after": True}
 
 
 def test_flips_and_self_intersections_are_counted():
