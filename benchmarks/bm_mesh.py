@@ -1,9 +1,10 @@
 """Showcase: meshes in, meshes out, with offsets, on meshes a pip package ships (pyvista's examples).
 
-    python benchmarks/bm_mesh.py [--steps 40] [--samples 8000] [--out out/mesh] [--only ant,airplane,nut]
+    python benchmarks/bm_mesh.py [--steps 40] [--samples 8000] [--out out/mesh] [--only ant,airplane,nut-offsets,ant-patch,ant-offsets]
 
-For each mesh (pyvista's ``ant.ply``, ``airplane.ply``, ``nut.ply``, inside the
-wheel's ``examples`` folder) ``pointstyle.stylize(mesh, style, offsets=True,
+For each case (pyvista's ``ant.ply``, ``airplane.ply``, ``nut.ply``, inside the
+wheel's ``examples`` folder; see ``CASES``) ``pointstyle.stylize(mesh, style)``
+(colours, the default network) or ``pointstyle.stylize(mesh, style, offsets=True,
 network="patch")`` runs on ``max(samples, V)`` surface samples; the result mesh
 (the input's faces and vertex order, vertex colours splatted back, vertices
 moved along their normals) is saved as PLY and GLB under ``--out`` and read
@@ -31,11 +32,14 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import RESULTS, machine, write_json  # noqa: E402
 
-CASES = {  # name -> (mesh, style, offsets): colours with the default trained network; offsets with "patch"
-    "ant": ("ant.ply", "demo_style.png", False),
-    "airplane": ("airplane.ply", "skimage:coffee", False),
-    "nut-offsets": ("nut.ply", "skimage:chelsea", True),
-    "ant-offsets": ("ant.ply", "demo_style.png", True),
+CASES = {  # name -> (mesh, style, offsets, network): colours with the library's default network (vgg19 for
+    # an image style: what a user gets); offsets with "patch"; ant-patch: colours only with "patch", the
+    # like-for-like reference for ant-offsets' style loss
+    "ant": ("ant.ply", "demo_style.png", False, None),
+    "airplane": ("airplane.ply", "skimage:coffee", False, None),
+    "nut-offsets": ("nut.ply", "skimage:chelsea", True, "patch"),
+    "ant-patch": ("ant.ply", "demo_style.png", False, "patch"),
+    "ant-offsets": ("ant.ply", "demo_style.png", True, "patch"),
 }
 
 
@@ -64,14 +68,18 @@ def run_case(name: str, steps: int, samples: int, out: Path) -> dict:
     from pointstyle.losses import chamfer_hausdorff
     from pointstyle.render import save_png, sheet
 
-    mesh_file, style_spec, offsets = CASES[name]
+    mesh_file, style_spec, offsets, network = CASES[name]
     path = Path(os.path.dirname(pyvista.examples.__file__)) / mesh_file
     content = load_mesh(path)
     style = _style(style_spec)
     t = time.perf_counter()
-    kw = {"offsets": True, "network": "patch"} if offsets else {}
+    kw = {"offsets": True} if offsets else {}
+    if network is not None:
+        kw["network"] = network
     r = ps.stylize(str(path), style, steps=steps, mesh_samples=samples, progress=False, seed=0, **kw)
     wall = time.perf_counter() - t
+    mode = f"{'offsets' if offsets else 'colours'}, {r.info['network']}"
+    style_loss = sum(v for k, v in r.losses.items() if k.startswith("style/") or k == "palette")
     info = r.info["mesh"]
     src = M.as_mesh(content, "content")
     content_samples = src.sample(info["samples"], seed=0)
@@ -93,7 +101,7 @@ def run_case(name: str, steps: int, samples: int, out: Path) -> dict:
     img = sheet([("content", as_cloud(content, "content", 20000)), ("style", style), ("result samples", r.cloud),
                  ("result mesh (vertex colours)", mesh_view)], size=200,
                 caption=f"{mesh_file} (pyvista): {len(content.vertices)} vertices, {info['samples']} samples, "
-                        f"{'offsets, patch' if offsets else 'colours, local'}, {r.steps - 1} steps, {wall:.0f} s")
+                        f"{mode}, {r.steps - 1} steps, {wall:.0f} s")
     save_png(img, RESULTS / f"mesh_{name}.png", force=True)
     save_png(img, out / f"mesh_{name}.png", force=True)
     if not offsets:  # colours only: the vertices do not move
@@ -105,9 +113,11 @@ def run_case(name: str, steps: int, samples: int, out: Path) -> dict:
                                        "added": 0},
                 "watertight": {"before": wt, "after": M.is_watertight(res_mesh.vertices, res_mesh.faces)},
                 "offset_scale": None, "offset_max_over_diagonal": 0.0}
-    return {"mesh": mesh_file, "mode": "offsets, patch" if offsets else "colours, local",
+    return {"mesh": mesh_file, "mode": mode,
             "style": style_spec, "vertices": len(content.vertices), "faces": len(content.faces),
             "samples": info["samples"], "steps": r.steps - 1, "stop_reason": r.stop_reason, "wall_seconds": wall,
+            "loss_first": r.history[0], "loss_last": r.history[-1], "style_loss_last": style_loss,
+            "losses": r.losses,
             "chamfer_rel": float(cd) / diag, "hausdorff_rel": float(hd) / diag,
             "flipped_faces": info["flipped_faces"], "self_intersections": info["self_intersections"],
             "watertight": info["watertight"], "offset_scale": info["offset_scale"],
@@ -122,14 +132,16 @@ def to_markdown(rec: dict) -> str:
              "", "pointstyle.stylize(mesh path, style[, offsets=True, network='patch']); CD / HD: the result's samples "
              "to the content's over the diagonal; self-intersections: pairs of faces sharing no vertex that "
              "intersect (libigl tri_tri_intersection_test_3d); carry-back: mean |vertex-interpolated colour - "
-             "sample colour| (0-1).", "",
-             "| case | mode | V / F | samples | steps | s | CD/diag | HD/diag | max offset/diag | flipped (before→after) | "
-             "self-int. (before→after, added) | watertight | carry-back | PLY/GLB faces kept |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "sample colour| (0-1); loss: the total before the first step and after the last; style: its "
+             "style and palette terms at the end (comparable between runs of one network only).", "",
+             "| case | mode | V / F | samples | steps | s | loss | style | CD/diag | HD/diag | max offset/diag | "
+             "flipped (before→after) | self-int. (before→after, added) | watertight | carry-back | PLY/GLB faces kept |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, r in rec["results"].items():
         si = r["self_intersections"]
         lines.append(
             f"| {name} ({r['mesh']}, {r['style']}) | {r['mode']} | {r['vertices']} / {r['faces']} | {r['samples']} | {r['steps']} | {r['wall_seconds']:.0f} "
+            f"| {r['loss_first']:.3f}→{r['loss_last']:.3f} | {r['style_loss_last']:.3f} "
             f"| {r['chamfer_rel']:.4f} | {r['hausdorff_rel']:.4f} | {r['offset_max_over_diagonal']:.4f} | "
             f"{r['flipped_faces']['before']}→{r['flipped_faces']['after']} | {si['before']}→{si['after']}, "
             f"{si['added']} | {r['watertight']['before']}→{r['watertight']['after']} | "
@@ -152,7 +164,8 @@ def main() -> None:
     for n in names:
         rec["results"][n] = run_case(n, args.steps, args.samples, Path(args.out))
         r = rec["results"][n]
-        print(f"{n}: CD/diag {r['chamfer_rel']:.4f} HD/diag {r['hausdorff_rel']:.4f} flipped {r['flipped_faces']} "
+        print(f"{n} ({r['mode']}): loss {r['loss_first']:.3f} -> {r['loss_last']:.3f}, style {r['style_loss_last']:.3f}, "
+              f"max offset/diag {r['offset_max_over_diagonal']:.4f}; CD/diag {r['chamfer_rel']:.4f} HD/diag {r['hausdorff_rel']:.4f} flipped {r['flipped_faces']} "
               f"self-int {r['self_intersections']} watertight {r['watertight']} ({r['wall_seconds']:.0f} s)",
               flush=True)
     write_json("mesh.json", rec)
