@@ -32,14 +32,15 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import RESULTS, machine, write_json  # noqa: E402
 
-CASES = {  # name -> (mesh, style, offsets, network): colours with the library's default network (vgg19 for
-    # an image style: what a user gets); offsets with "patch"; ant-patch: colours only with "patch", the
-    # like-for-like reference for ant-offsets' style loss
-    "ant": ("ant.ply", "demo_style.png", False, None),
-    "airplane": ("airplane.ply", "skimage:coffee", False, None),
-    "nut-offsets": ("nut.ply", "skimage:chelsea", True, "patch"),
-    "ant-patch": ("ant.ply", "demo_style.png", False, "patch"),
-    "ant-offsets": ("ant.ply", "demo_style.png", True, "patch"),
+SINGLE_STAGE = {"detail_sample": False, "pyramid": (1,), "pyramid_steps": (1.0,)}  # as offsets run: every sample
+CASES = {  # name -> (mesh, style, offsets, options): colours with the library's defaults (network vgg19 for an
+    # image style, coarse to fine: what a user gets); offsets with "patch"; ant-patch: colours only with "patch"
+    # on one stage over every sample, the like-for-like reference for ant-offsets' style loss
+    "ant": ("ant.ply", "demo_style.png", False, {}),
+    "airplane": ("airplane.ply", "skimage:coffee", False, {}),
+    "nut-offsets": ("nut.ply", "skimage:chelsea", True, {"network": "patch"}),
+    "ant-patch": ("ant.ply", "demo_style.png", False, {"network": "patch", **SINGLE_STAGE}),
+    "ant-offsets": ("ant.ply", "demo_style.png", True, {"network": "patch"}),
 }
 
 
@@ -68,17 +69,15 @@ def run_case(name: str, steps: int, samples: int, out: Path) -> dict:
     from pointstyle.losses import chamfer_hausdorff
     from pointstyle.render import save_png, sheet
 
-    mesh_file, style_spec, offsets, network = CASES[name]
+    mesh_file, style_spec, offsets, options = CASES[name]
     path = Path(os.path.dirname(pyvista.examples.__file__)) / mesh_file
     content = load_mesh(path)
     style = _style(style_spec)
     t = time.perf_counter()
-    kw = {"offsets": True} if offsets else {}
-    if network is not None:
-        kw["network"] = network
+    kw = {"offsets": True, **options} if offsets else dict(options)
     r = ps.stylize(str(path), style, steps=steps, mesh_samples=samples, progress=False, seed=0, **kw)
     wall = time.perf_counter() - t
-    mode = f"{'offsets' if offsets else 'colours'}, {r.info['network']}"
+    mode = f"{'offsets' if offsets else 'colours'}, {r.info['network']}" + (", one stage" if options.get("pyramid") else "")
     style_loss = sum(v for k, v in r.losses.items() if k.startswith("style/") or k == "palette")
     info = r.info["mesh"]
     src = M.as_mesh(content, "content")

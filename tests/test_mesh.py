@@ -273,7 +273,8 @@ def test_offsets_on_a_mesh_with_slivers_take_the_style_and_move():
     style = as_cloud(_cloud_array(3000, 3)[:, :6], "s")
     kw = dict(steps=8, mesh_samples=2000, network="patch", progress=False, seed=0)
     r = ps.stylize(m, style, offsets=True, **kw)
-    colours = ps.stylize(m, style, **kw)
+    # colours alone on the same single stage over every sample (offsets turn the coarse-to-fine stages off)
+    colours = ps.stylize(m, style, detail_sample=False, pyramid=(1,), pyramid_steps=(1.0,), **kw)
 
     def style_loss(res):
         return sum(v for k, v in res.losses.items() if k.startswith("style/") or k == "palette")
