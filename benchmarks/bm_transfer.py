@@ -31,12 +31,28 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import RESULTS, machine, peak_rss_gib, write_json  # noqa: E402
 
 EVAL_POINTS = 25_000
+
+
+def _pair(n: int, pair: str = "demo"):
+    """``(content, style)``: the demo shape and image (the table's pair), or a ``pointstyle.bench.pairs`` name."""
+    import pointstyle as ps
+
+    if pair != "demo":
+        from pointstyle.bench import pairs
+
+        (_, content, style), = pairs([pair], n)
+        return content, style
+    from importlib import resources
+
+    style = ps.load(resources.files("pointstyle") / "data" / "demo_style.png")
+    return _content(n), style
 
 
 def _content(n: int):
@@ -61,9 +77,7 @@ def run_case(case: dict) -> dict:
 
     base = peak_rss_gib()
     n, steps, method = case["points"], case["steps"], case.get("method", "pointstyle")
-    cloud = _content(n)
-    with resources.as_file(resources.files("pointstyle") / "data" / "demo_style.png") as sp:
-        style = ps.load(sp)
+    cloud, style = _pair(n, case.get("pair", "demo"))
     t0 = time.perf_counter()
     r = ps.stylize(cloud, style, method=method, steps=steps, progress=False, seed=0, **case.get("settings", {}))
     wall = time.perf_counter() - t0
@@ -81,9 +95,7 @@ def run_case(case: dict) -> dict:
     return out
 
 
-def _score(n: int, result_path: str) -> dict:
-    from importlib import resources
-
+def _score(n: int, result_path: str, pair: str = "demo") -> dict:
     import numpy as np
     import torch
 
@@ -91,9 +103,8 @@ def _score(n: int, result_path: str) -> dict:
     from pointstyle.prepare import normalise_cloud
     from pointstyle.pyramid import subsample_to
 
-    content = _content(n)
+    content, style = _pair(n, pair)
     result = ps.load(result_path)
-    style = ps.load(resources.files("pointstyle") / "data" / "demo_style.png")
     c, _, _ = normalise_cloud(content, torch.float64)
     idx = torch.from_numpy(np.asarray(subsample_to(c.xyz.numpy(), min(len(c), EVAL_POINTS))))
     sub_c = ps.PointCloud(content.xyz[idx], content.normals[idx], content.rgb[idx])
@@ -103,13 +114,14 @@ def _score(n: int, result_path: str) -> dict:
                                                                    "structure", "structure_ratio")}}
 
 
-def _run(case: dict, tree: str | None = None) -> dict:
+def _run(case: dict, tree: str | None = None, keep: Path | None = None) -> dict:
     import tempfile
 
     env = dict(os.environ)
     tmp = tempfile.TemporaryDirectory()
     if case.pop("score", True):
-        case = {**case, "save": str(Path(tmp.name) / "result.ply")}
+        where = keep if keep is not None else Path(tmp.name)
+        case = {**case, "save": str(where / f"{case['label']}_{case['points']}.ply")}
     if tree:
         env["PYTHONPATH"] = os.pathsep.join([tree, env.get("PYTHONPATH", "")])
     out = subprocess.run([sys.executable, __file__, "--case", json.dumps(case)], capture_output=True, text=True,
@@ -119,24 +131,27 @@ def _run(case: dict, tree: str | None = None) -> dict:
     else:
         row = json.loads(out.stdout.strip().splitlines()[-1])
         if row.get("save"):
-            row.update(_score(row["points"], row.pop("save")))
+            path = row.pop("save")
+            row.update(_score(row["points"], path, row.get("pair", "demo")))
+            if keep is not None:
+                row["result_ply"] = path
     tmp.cleanup()
     print(json.dumps({k: v for k, v in row.items() if k != "stages"}), flush=True)
     return row
 
 
 def _table(rows: list[dict]) -> str:
-    lines = ["| code | points | working | steps | setup s | s/step | total s | peak RSS GiB | texture ratio | pattern "
-             "| structure |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| code | pair | points | working | steps | setup s | s/step | total s | peak RSS GiB | texture ratio | pattern "
+             "| structure |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if "error" in r:
-            lines.append(f"| {r['label']} | {r['points']:,} | failed: {r['error']} | | | | | | | | |")
+            lines.append(f"| {r['label']} | {r.get('pair', 'demo')} | {r['points']:,} | failed: {r['error']} | | | | | | | | |")
             continue
         total = (f"{r['projected_total_seconds']:.0f} (projected from {r['steps_run']} steps)"
                  if r.get("projected_total_seconds") else f"{r['setup_seconds'] + r['optimise_seconds']:.1f}")
         q = (f"{r['texture_ratio']:.3f} | {r['pattern']:.3f} | {r['structure']:.1f}" if "texture_ratio" in r
              else "| |")
-        lines.append(f"| {r['label']} | {r['points']:,} | {r['working_points']:,} | {r['steps_run']} "
+        lines.append(f"| {r['label']} | {r.get('pair', 'demo')} | {r['points']:,} | {r['working_points']:,} | {r['steps_run']} "
                      f"| {r['setup_seconds']:.1f} | {r['seconds_per_step']:.3f} | {total} | {r['peak_rss_gib']:.2f} "
                      f"| {q} |")
     return "\n".join(lines) + "\n"
@@ -173,6 +188,19 @@ def _chart(rows: list[dict], path: Path) -> None:
     fig.savefig(path, dpi=110)
 
 
+def _sheet(rows: list[dict], pair: str, path: Path) -> None:
+    """The style beside each size's result, at the same scale (two views)."""
+    import pointstyle as ps
+    from pointstyle.render import save_png, sheet
+
+    _, style = _pair(1000, pair)
+    cols = [("style", style)] + [(f"{r['points']:,} points, {r['steps_run']} steps, "
+                                  f"{r['setup_seconds'] + r['optimise_seconds']:.0f} s", ps.load(r["result_ply"]))
+                                 for r in rows if r.get("result_ply")]
+    if len(cols) > 1:
+        save_png(sheet(cols, size=300), path, force=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true")
@@ -180,6 +208,7 @@ def main() -> None:
     ap.add_argument("--before", metavar="TREE", help="run the table's cases with the package in TREE")
     ap.add_argument("--settings", default=None, help="JSON of stylize settings for every case (the table)")
     ap.add_argument("--tag", default=None, help="a name for the results files of --settings runs")
+    ap.add_argument("--pair", default="demo", help="demo (the table's) or a pointstyle.bench.pairs name")
     ap.add_argument("--sizes", default=None, help="comma-separated point counts (default 10000,100000,1000000)")
     ap.add_argument("--case", help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -202,14 +231,18 @@ def main() -> None:
         label = "before" if args.before else "after"
         if args.settings:
             label = args.tag or "variant"
-        cases = [{"label": label, "points": n, "steps": 150, "settings": json.loads(args.settings or "{}")}
-                 for n in sizes]
+        cases = [{"label": label, "points": n, "steps": 150, "settings": json.loads(args.settings or "{}"),
+                  "pair": args.pair} for n in sizes]
         if args.before:  # 150 steps on every one of 1M points would take over an hour: 3, projected
             cases = [c if c["points"] < 1_000_000 else {**c, "steps": 3, "project_to": 150, "score": False}
                      for c in cases]
-        rows = [_run(c, args.before) for c in cases]
-        name = f"transfer_{label}"
-        (RESULTS / f"{name}.md").write_text(_table(rows))
+        name = f"transfer_{label}" + ("" if args.pair == "demo" else f"_{args.pair}")
+        with tempfile.TemporaryDirectory() as keep:
+            rows = [_run(c, args.before, Path(keep)) for c in cases]
+            (RESULTS / f"{name}.md").write_text(_table(rows))
+            _sheet(rows, args.pair, RESULTS / f"{name}_sheet.png")
+        for r in rows:
+            r.pop("result_ply", None)
     path = write_json(f"{name}.json", {"machine": machine(), "cases": rows, "tree": args.before})
     print(path)
 

@@ -128,7 +128,9 @@ class StyleConfig:
     content's. Larger values give a larger pattern."""
     colour_levels: tuple[int, ...] = (1, 2, 3, 4)
     """Levels of the colour field with free variables (level ``l``: one RGB node per voxel of
-    ``spacing * 2**l``; 0 is one per point). Dropping 0 forbids per-point speckle."""
+    ``spacing * 2**l``; 0 is one per point). Dropping 0 forbids per-point speckle. On a detail-sized
+    sample (``detail_sample``), where one point is one style pixel, ``spacing`` is half its point
+    spacing, so level 1 is one pixel, as on a content of two points per pixel."""
     offsets: bool = False
     """Also optimise a per-point offset (geometry style). Use it with ``network="patch"``: the
     trained network's features also answer to the geometry, and with free offsets it converged
@@ -151,7 +153,7 @@ class StyleConfig:
     pyramid: tuple[int, ...] = (16, 4, 1)
     """Coarse to fine: the stages' samples as fractions ``1 / f`` of the working sample, coarse first,
     ending in 1; stage ``f`` reads the style reduced ``sqrt(f)`` times. ``(1,)``: one stage. A coarse
-    stage under 3000 points is skipped; fewer than 10 ``steps`` run in one stage; off with ``offsets``."""
+    stage under 1000 points is skipped; fewer than 10 ``steps`` run in one stage; off with ``offsets``."""
     pyramid_steps: tuple[float, ...] = (0.6, 0.3, 0.1)
     """Each stage's share of ``steps`` (as many as ``pyramid`` has stages; normalised to sum to 1)."""
     device: str = "auto"

@@ -39,13 +39,15 @@ __all__ = ["Stage", "detail_spacing", "subsample_to", "plan_stages", "DENSER", "
 
 #: the content counts as denser than the style's detail when ``h < d / DENSER``
 DENSER = 1.25
-#: the smallest sample a coarse stage runs on (vgg19's relu4_1 reads it at 1/64 of that)
-MIN_STAGE_POINTS = 3000
+#: the smallest sample a coarse stage runs on (measured on the demo and brick pairs at 100k points:
+#: a 1/16 stage of about 1,300 points cut a run from 41 to 30 s at the same texture and structure;
+#: benchmarks/README.md, "Speed and memory")
+MIN_STAGE_POINTS = 1000
 #: fewer steps than this run in one stage (a pyramid needs a budget to share)
 MIN_PYRAMID_STEPS = 10
 #: the working sample holds this many times ``N (h / d)^2`` points, so its spacing is just under ``d``
 #: (a sample a little sparser than a pixel would have the image box-reduced by a few per cent)
-_MARGIN = 1.1
+_MARGIN = 1.0
 
 
 @dataclass(frozen=True)
@@ -56,11 +58,20 @@ class Stage:
         index: ``(M,)`` sorted indices into the content of the points this stage optimises.
         spacing: the stage's point spacing and level-0 stencil step (content diagonal = 1).
         steps: optimiser steps of the stage.
+        sample: the stage runs on a sample of the content (not on every point): its colour field
+            then has free colours down to one point spacing (one style pixel), as a dense content
+            had at its level 1; on every point of a content it keeps its levels as given.
     """
 
     index: np.ndarray
     spacing: float
     steps: int
+    sample: bool = False
+
+    @property
+    def field_spacing(self) -> float:
+        """The length unit of the stage's colour field levels (``StyleConfig.colour_levels``)."""
+        return self.spacing / 2 if self.sample else self.spacing
 
 
 def detail_spacing(style: PointCloud, style_scale: float, flat: bool) -> float:
@@ -130,8 +141,9 @@ def plan_stages(xyz: np.ndarray, spacing: float, detail: Optional[float], steps:
         working = subsample_to(xyz, int(round(_MARGIN * n * (spacing / detail) ** 2)), spacing)
     else:
         s, working = spacing, np.arange(n)
+    sampled = len(working) < n
     if steps < MIN_PYRAMID_STEPS or len(pyramid) == 1:
-        return [Stage(working, s, int(steps))], working, s
+        return [Stage(working, s, int(steps), sampled)], working, s
     share = np.asarray(pyramid_steps, dtype=np.float64)
     share = share / share.sum()
     raw = [int(round(steps * a)) for a in share]
@@ -146,7 +158,7 @@ def plan_stages(xyz: np.ndarray, spacing: float, detail: Optional[float], steps:
             carry += k
             continue
         stages.append(Stage(working[subsample_to(xyz[working], m, s / math.sqrt(_MARGIN))], s * math.sqrt(f),
-                            int(k + carry)))
+                            int(k + carry), True))
         carry = 0
-    stages.append(Stage(working, s, int(raw[-1] + carry)))  # the finest stage always runs
+    stages.append(Stage(working, s, int(raw[-1] + carry), sampled))  # the finest stage always runs
     return stages, working, s

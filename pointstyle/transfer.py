@@ -306,6 +306,9 @@ def _transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface:
     dtype = torch.float64 if cfg.dtype == "float64" else torch.float32
     device = cfg.resolved_device()
     t_setup = time.perf_counter()
+    # geometry is prepared on the CPU whatever device the inputs are on (the result comes back there)
+    content, style = (PointCloud(x.xyz.detach().cpu(), x.normals.detach().cpu(), x.rgb.detach().cpu())
+                      if x.xyz.device.type != "cpu" else x for x in (content, style))
     torch.manual_seed(cfg.seed)
     net = networks.load(cfg.network, weights=cfg.resolved_weights(), seed=cfg.network_seed,
                         weights_dir=cfg.weights_dir, **(cfg.network_options or {})).to(dtype=dtype, device=device)
@@ -348,8 +351,8 @@ def _transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface:
         if prev is not None:
             rgb = _carry(prev, out.rgb, sub)
         last = i == len(stages) - 1
-        out = _run_stage(ctx, sub, rgb, st.spacing, st.steps, surface if last else None, centre, scale,
-                         desc="stylize" if len(stages) == 1 else f"stylize {i + 1}/{len(stages)}")
+        out = _run_stage(ctx, sub, rgb, st.spacing, st.field_spacing, st.steps, surface if last else None, centre,
+                         scale, desc="stylize" if len(stages) == 1 else f"stylize {i + 1}/{len(stages)}", last=last)
         history.extend(out.run.history if not history else out.run.history[1:])
         setup_seconds += time.perf_counter() - t0 - out.run.seconds  # its preparation and the carry
         seconds += out.run.seconds
@@ -436,8 +439,9 @@ class _StageOut:
         self.__dict__.update(kw)
 
 
-def _run_stage(ctx: _Context, c: PointCloud, init_rgb: torch.Tensor, h: float, steps: int, surface: Optional[Any],
-               centre: torch.Tensor, scale: torch.Tensor, desc: str) -> _StageOut:
+def _run_stage(ctx: _Context, c: PointCloud, init_rgb: torch.Tensor, h: float, field_h: float, steps: int,
+               surface: Optional[Any], centre: torch.Tensor, scale: torch.Tensor, desc: str, last: bool = True
+               ) -> _StageOut:
     """Optimise the colours (and offsets) of ``c`` (normalised, on the CPU), starting from
     ``init_rgb``; its own colours are the content the content loss keeps."""
     net, cfg, dtype, dev, layers = ctx.net, ctx.cfg, ctx.dtype, ctx.device, ctx.layers
@@ -478,7 +482,7 @@ def _run_stage(ctx: _Context, c: PointCloud, init_rgb: torch.Tensor, h: float, s
         x_np = c.xyz.double().numpy()
         nbr = torch.from_numpy(geometry.knn(x_np, x_np, 8, exclude_self=True)[1]).to(dev)
 
-    field_ = ColourField(c.xyz, init_rgb.to(dtype=dtype, device=dev), h, cfg.colour_levels)  # built on rgb's device
+    field_ = ColourField(c.xyz, init_rgb.to(dtype=dtype, device=dev), field_h, cfg.colour_levels)  # on rgb's device
     params = list(field_.parameters())
     raw_offsets = None
     mesh_offsets = None
@@ -544,8 +548,8 @@ def _run_stage(ctx: _Context, c: PointCloud, init_rgb: torch.Tensor, h: float, s
     run = minimise(params, terms, steps=steps, optimizer=cfg.optimizer, lr=cfg.lr, lbfgs_iter=cfg.lbfgs_iter,
                    tol=cfg.tol, patience=cfg.patience, schedule=schedule, refresh=refresh, progress=cfg.progress,
                    desc=desc)
-    with torch.no_grad():
-        final = {k: float(v) for k, v in terms().items()}
+    with torch.no_grad():  # the loss terms at the end: of the last stage only (a forward pass each)
+        final = {k: float(v) for k, v in terms().items()} if last else {}
         rgb = field_().detach().cpu()
     return _StageOut(run=run, rgb=rgb, final=final, setup_seconds=setup_seconds, step=step, style_points=len(s),
                      regularity=regularity, n_free=field_.n_free,

@@ -205,6 +205,20 @@ def test_tangent_field_on_a_plane_facing_straight_up():
     assert G.frame_smoothness(t, nbr) > 0.99
 
 
+def test_tangent_field_on_a_plane_is_the_projection_and_agrees_with_the_diffusion():
+    """A plane (an image read as a cloud) takes the shortcut: up projected on it, as the diffusion gives."""
+    rng = np.random.default_rng(5)
+    x = np.c_[rng.random((800, 2)), np.zeros(800)]
+    n = np.tile(np.array([0.0, 0.6, 0.8]), (800, 1))
+    nbr = _nbr(x)
+    t = G.tangent_field(x, n, nbr)
+    expect = np.array([0.0, -0.48, 0.36]) / 0.6  # (0, 0, 1) minus its normal part, normalised
+    np.testing.assert_allclose(t, np.tile(expect, (800, 1)), atol=1e-15)
+    noisy = n + rng.normal(scale=1e-13, size=n.shape)  # not exactly equal: the diffusion runs
+    np.testing.assert_allclose(G.tangent_field(x, noisy / np.linalg.norm(noisy, axis=1, keepdims=True), nbr), t,
+                               atol=1e-9)
+
+
 def test_default_up():
     assert G.default_up(np.tile([0.0, 0.0, 1.0], (10, 1))) == (0.0, 1.0, 0.0)  # an image: its up is +y
     assert G.default_up(torch.tensor([[0.0, 0.0, -1.0]] * 3)) == (0.0, 1.0, 0.0)

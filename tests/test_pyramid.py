@@ -60,22 +60,27 @@ def test_the_working_sample_is_sized_by_the_style_detail():
     stages, working, s = pyramid.plan_stages(x, h, d, steps=100, pyramid=(16, 4, 1), pyramid_steps=(0.6, 0.3, 0.1),
                                              min_points=100)
     assert s == d
-    expect = 1.1 * len(x) / 9
+    expect = pyramid._MARGIN * len(x) / 9
     assert abs(len(working) - expect) < 0.06 * expect
     assert [len(st.index) for st in stages[:-1]] == pytest.approx([expect / 16, expect / 4], rel=0.08)
     assert stages[-1].index is working and np.all(np.diff(working) > 0)
     assert [st.steps for st in stages] == [60, 30, 10]
     assert [st.spacing for st in stages] == pytest.approx([4 * d, 2 * d, d])
     assert geometry.point_spacing(x[working]) == pytest.approx(d, rel=0.15)  # about one point per pixel
+    # on a sample, one point is one pixel: the colour field's level 1 is one point spacing
+    assert all(st.sample and st.field_spacing == st.spacing / 2 for st in stages)
 
 
 def test_plan_keeps_every_point_when_the_content_is_not_denser_and_merges_small_stages():
-    x = sphere_points(5000, seed=0)
+    x = sphere_points(3000, seed=0)
     h = geometry.point_spacing(x)
     stages, working, s = pyramid.plan_stages(x, h, 1.1 * h, steps=150)  # within DENSER: every point
-    assert len(working) == 5000 and s == h
-    # 5000 / 4 and / 16 are under MIN_STAGE_POINTS: one stage, all the steps
+    assert len(working) == 3000 and s == h
+    assert not stages[0].sample and stages[0].field_spacing == h  # every point: the levels as given
+    # 3000 / 4 and / 16 are under MIN_STAGE_POINTS: one stage, all the steps
     assert len(stages) == 1 and stages[0].steps == 150
+    x = sphere_points(5000, seed=0)
+    h = geometry.point_spacing(x)
     stages, _, _ = pyramid.plan_stages(x, h, None, steps=150, min_points=1000)  # 1/16 dropped, its steps carried
     assert [len(st.index) for st in stages] == [pytest.approx(1250, rel=0.06), 5000]
     assert [st.steps for st in stages] == [135, 15]
