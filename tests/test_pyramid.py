@@ -132,7 +132,7 @@ def test_a_dense_content_is_optimised_on_a_detail_sample_and_every_point_comes_b
 
 
 def test_coarse_stages_run_first_and_hand_their_colours_on(dense, monkeypatch):
-    monkeypatch.setattr(pyramid, "MIN_STAGE_POINTS", 200)
+    monkeypatch.setattr(pyramid, "MIN_STAGE_POINTS", 100)
     r = ps.stylize(dense, _stripes(96, 8), steps=20, progress=False, tol=0.0, style_scale=5.0,
                    pyramid=(4, 1), pyramid_steps=(0.75, 0.25))
     st = r.info["stages"]
