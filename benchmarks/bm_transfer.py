@@ -20,7 +20,9 @@ pixel here), so 100k and 1M results are compared on the same footing, with
 :func:`pointstyle.evaluate_result` (``texture_ratio``, ``pattern``,
 ``structure``; lower is nearer the style). Scoring time is not in the totals.
 
-Results: ``benchmarks/results/transfer*.json`` / ``.md``, the chart
+Each results file also records a machine probe (seconds of a fixed torch workload, before and
+after the cases): this VM's speed drifts by up to 1.4x over an hour. Results:
+``benchmarks/results/transfer*.json`` / ``.md``, the chart
 ``benchmarks/results/time_to_quality.png``.
 """
 
@@ -112,6 +114,15 @@ def _score(n: int, result_path: str, pair: str = "demo") -> dict:
     m = ps.evaluate_result(sub_c, style, sub_r)
     return {"eval_points": len(idx), **{k: float(m[k]) for k in ("palette_ratio", "texture_ratio", "pattern",
                                                                    "structure", "structure_ratio")}}
+
+
+def _probe() -> float:
+    """Seconds of a fixed torch workload (2 threads): this VM's speed drifts by up to 1.4x over an
+    hour, so each results file records it beside its timings."""
+    code = ("import time, torch\ntorch.manual_seed(0)\na = torch.randn(1536, 1536)\nt = time.perf_counter()\n"
+            "for _ in range(40):\n    a = torch.tanh(a @ a / 40.0)\nprint(time.perf_counter() - t)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return float(out.stdout.strip())
 
 
 def _run(case: dict, tree: str | None = None, keep: Path | None = None) -> dict:
@@ -216,6 +227,8 @@ def main() -> None:
         print(json.dumps(run_case(json.loads(args.case))))
         return
     sizes = [int(s) for s in args.sizes.split(",")] if args.sizes else [10_000, 100_000, 1_000_000]
+    probe = _probe()
+    print(f"machine probe: {probe:.2f} s", flush=True)
     if args.quick:
         rows = [_run({"label": "quick", "points": 10_000, "steps": 20, "score": False})]
         (RESULTS / f"transfer_quick.md").write_text(_table(rows))
@@ -243,7 +256,8 @@ def main() -> None:
             _sheet(rows, args.pair, RESULTS / f"{name}_sheet.png")
         for r in rows:
             r.pop("result_ply", None)
-    path = write_json(f"{name}.json", {"machine": machine(), "cases": rows, "tree": args.before})
+    path = write_json(f"{name}.json", {"machine": machine(), "probe_seconds": [probe, _probe()], "cases": rows,
+                                       "tree": args.before})
     print(path)
 
 
