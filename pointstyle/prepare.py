@@ -90,7 +90,7 @@ def prepare_style(style: PointCloud, spacing: float, style_scale: float, max_poi
     elif h_s > 1.1 * spacing:
         warnings.warn(f"the style is sparser than the content ({h_s / spacing:.2f} content spacings between "
                       "points at this style_scale); its pattern is seen through zero padding. Use a denser "
-                      "style or a larger style_scale", stacklevel=5)  # the caller of stylize()
+                      "style or a larger style_scale", stacklevel=7)  # the caller of stylize()
     if h_s < 0.9 * spacing:
         if regularity > 0.8:
             s = voxel(s, spacing)
