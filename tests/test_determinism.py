@@ -65,19 +65,11 @@ def test_a_thread_dependent_network_runs_on_one_thread_unless_told_otherwise(mon
     import torch
 
     import pointstyle
-    from pointsets import sphere_points
-    from pointstyle import transfer as T
+    from pointsets import record_run_threads, sphere_points
+    from pointstyle import networks
     from pointstyle.bench import smooth_colours
 
-    seen = []
-    real = T._transfer
-
-    def spy(*args, **kwargs):
-        seen.append(torch.get_num_threads())
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(T, "_transfer", spy)
-    from pointstyle import networks
+    seen = record_run_threads(monkeypatch)
 
     monkeypatch.setattr(networks, "thread_deterministic", lambda name: name != "vgg19")
     before = torch.get_num_threads()

@@ -145,16 +145,9 @@ def test_coarse_stages_run_first_and_hand_their_colours_on(dense, monkeypatch):
 
 
 def test_threads_are_set_for_the_run_and_restored(dense, monkeypatch):
-    from pointstyle import transfer as T
+    from pointsets import record_run_threads
 
-    seen = []
-    real = T._transfer
-
-    def spy(*args, **kwargs):
-        seen.append(torch.get_num_threads())
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(T, "_transfer", spy)
+    seen = record_run_threads(monkeypatch)
     before = torch.get_num_threads()
     small = dense.subsample(800, seed=0)
     r = ps.stylize(small, _stripes(), steps=1, progress=False, threads=1)
