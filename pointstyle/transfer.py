@@ -13,6 +13,12 @@ each to unit bounding-box diagonal, the style then multiplied by
 means the same length on both. Neighbourhoods and kernel weights depend on
 positions only and are computed once when only colours move. The loop is
 :func:`pointstyle.optim.minimise`.
+
+A dense content is not optimised point by point: :mod:`pointstyle.pyramid`
+plans a working sample of about one point per style pixel and coarse-to-fine
+stages over it; each stage (:func:`_run_stage`) prepares its own geometry and
+style, and its colours are carried over the surface to the next stage and, at
+the end, to every content point.
 """
 
 from __future__ import annotations
@@ -332,9 +338,9 @@ def _transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface:
     flat = is_flat(style)
     detail = detail_spacing(style, cfg.style_scale, flat) if cfg.detail_sample and not cfg.offsets else None
     if cfg.offsets:  # positions move: every point, one stage
-        stages, working, s_work = plan_stages(x_np, h, None, cfg.steps, (1,), (1.0,))
+        stages, working, _ = plan_stages(x_np, h, None, cfg.steps, (1,), (1.0,))
     else:
-        stages, working, s_work = plan_stages(x_np, h, detail, cfg.steps, cfg.pyramid, cfg.pyramid_steps)
+        stages, working, _ = plan_stages(x_np, h, detail, cfg.steps, cfg.pyramid, cfg.pyramid_steps)
     plan_seconds = time.perf_counter() - t_setup
 
     ctx = _Context(net, style, cfg, dtype, device, layers, style_loss, content_layer, flat)
