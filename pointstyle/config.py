@@ -153,7 +153,8 @@ class StyleConfig:
     pyramid: tuple[int, ...] = (16, 4, 1)
     """Coarse to fine: the stages' samples as fractions ``1 / f`` of the working sample, coarse first,
     ending in 1; stage ``f`` reads the style reduced ``sqrt(f)`` times. ``(1,)``: one stage. A coarse
-    stage under 1000 points is skipped; fewer than 10 ``steps`` run in one stage; off with ``offsets``."""
+    stage under 1000 points is skipped (its steps go to the finest stage); fewer than 10 ``steps`` run in
+    one stage; off with ``offsets``."""
     pyramid_steps: tuple[float, ...] = (0.6, 0.3, 0.1)
     """Each stage's share of ``steps`` (as many as ``pyramid`` has stages; normalised to sum to 1)."""
     device: str = "auto"

@@ -19,7 +19,7 @@ on the surface. So pointstyle does not optimise every point of a dense cloud:
   texture optimisation. Each stage starts from the previous stage's colours
   carried over the surface; ``pyramid_steps`` shares ``steps`` between the
   stages, most of them on the cheap coarse ones. A stage of fewer than
-  :data:`MIN_STAGE_POINTS` points is dropped and its steps go to the next one.
+  :data:`MIN_STAGE_POINTS` points is dropped and its steps go to the finest one.
 
 Offsets (positions that move) always run on every point in one stage.
 """
@@ -127,8 +127,10 @@ def plan_stages(xyz: np.ndarray, spacing: float, detail: Optional[float], steps:
             ending in 1 (checked by :class:`~pointstyle.config.StyleConfig`). Fewer than
             :data:`MIN_PYRAMID_STEPS` steps run in one stage.
         pyramid_steps: each stage's share of ``steps`` (normalised to sum to 1).
-        min_points: a coarse stage with fewer points is dropped (its steps go to the next stage);
-            default :data:`MIN_STAGE_POINTS`.
+        min_points: a coarse stage with fewer points is dropped and its steps go to the finest
+            stage (a content no denser than the style's detail then gets most of its steps on
+            every point: at 10k points, pattern 0.019 against 0.050 when they went to the 1/4
+            stage); default :data:`MIN_STAGE_POINTS`.
 
     Returns:
         ``(stages, working, s)``: the stages, coarse to fine (the last one is the working sample);
@@ -151,14 +153,13 @@ def plan_stages(xyz: np.ndarray, spacing: float, detail: Optional[float], steps:
     while sum(raw) > steps:  # the finest stage's step came from the largest coarse share
         raw[int(np.argmax(raw[:-1]))] -= 1
     stages: list[Stage] = []
-    carry = 0
+    left = 0  # the steps of coarse stages too small to run: they go to the finest stage
     for f, k in zip(pyramid[:-1], raw[:-1]):
         m = int(round(len(working) / f))
-        if m < min_points or k + carry <= 0:
-            carry += k
+        if m < min_points or k <= 0:
+            left += k
             continue
         stages.append(Stage(working[subsample_to(xyz[working], m, s / math.sqrt(_MARGIN))], s * math.sqrt(f),
-                            int(k + carry), True))
-        carry = 0
-    stages.append(Stage(working, s, int(raw[-1] + carry), sampled))  # the finest stage always runs
+                            int(k), True))
+    stages.append(Stage(working, s, int(raw[-1] + left), sampled))  # the finest stage always runs
     return stages, working, s

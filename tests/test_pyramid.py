@@ -81,9 +81,9 @@ def test_plan_keeps_every_point_when_the_content_is_not_denser_and_merges_small_
     assert len(stages) == 1 and stages[0].steps == 150
     x = sphere_points(5000, seed=0)
     h = geometry.point_spacing(x)
-    stages, _, _ = pyramid.plan_stages(x, h, None, steps=150, min_points=1000)  # 1/16 dropped, its steps carried
-    assert [len(st.index) for st in stages] == [pytest.approx(1250, rel=0.06), 5000]
-    assert [st.steps for st in stages] == [135, 15]
+    stages, _, _ = pyramid.plan_stages(x, h, None, steps=150, min_points=1000)  # 1/16 dropped: its steps go
+    assert [len(st.index) for st in stages] == [pytest.approx(1250, rel=0.06), 5000]  # to the finest stage
+    assert [st.steps for st in stages] == [45, 105]
     stages, _, _ = pyramid.plan_stages(x, h, None, steps=5, min_points=10)  # too few steps to share
     assert len(stages) == 1 and stages[0].steps == 5
 
