@@ -109,8 +109,7 @@ def _score(n: int, result_path: str, pair: str = "demo") -> dict:
     result = ps.load(result_path)
     c, _, _ = normalise_cloud(content, torch.float64)
     idx = torch.from_numpy(np.asarray(subsample_to(c.xyz.numpy(), min(len(c), EVAL_POINTS))))
-    sub_c = ps.PointCloud(content.xyz[idx], content.normals[idx], content.rgb[idx])
-    sub_r = ps.PointCloud(result.xyz[idx], result.normals[idx], result.rgb[idx])
+    sub_c, sub_r = content.take(idx), result.take(idx)
     m = ps.evaluate_result(sub_c, style, sub_r)
     return {"eval_points": len(idx), **{k: float(m[k]) for k in ("palette_ratio", "texture_ratio", "pattern",
                                                                    "structure", "structure_ratio")}}

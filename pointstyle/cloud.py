@@ -309,13 +309,17 @@ class PointCloud:
         return PointCloud(xyz.detach().to(self.xyz), self.normals if normals is None else normals.detach().to(self.xyz),
                           self.rgb)
 
+    def take(self, index: Any) -> "PointCloud":
+        """The points at ``index`` (a 1-D integer tensor or array, in that order; repeats allowed)."""
+        idx = torch.as_tensor(index, dtype=torch.long).to(self.xyz.device)
+        return PointCloud(self.xyz[idx], self.normals[idx], self.rgb[idx])
+
     def subsample(self, n: int, seed: int = 0) -> "PointCloud":
         """A random subset of ``n`` points (all of them if ``n >= len(self)``), fixed by ``seed``."""
         if n >= len(self):
             return self
         g = torch.Generator().manual_seed(seed)
-        idx = torch.randperm(len(self), generator=g)[:n].to(self.xyz.device)
-        return PointCloud(self.xyz[idx], self.normals[idx], self.rgb[idx])
+        return self.take(torch.randperm(len(self), generator=g)[:n])
 
     def __len__(self) -> int:
         return int(self.xyz.shape[0])

@@ -103,8 +103,7 @@ def prepare_style(style: PointCloud, spacing: float, style_scale: float, max_poi
     if len(s) > max_points:
         centre = s.xyz.mean(0, keepdim=True).numpy()
         _, idx = geometry.knn(centre, s.xyz.numpy(), max_points)
-        idx = torch.from_numpy(np.sort(idx[0]))
-        s = PointCloud(s.xyz[idx], s.normals[idx], s.rgb[idx])
+        s = s.take(np.sort(idx[0]))
     return s
 
 

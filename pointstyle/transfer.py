@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
+from dataclasses import dataclass
 from typing import Any, Optional
 
 import numpy as np
@@ -289,13 +290,6 @@ def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface: 
         torch.set_num_threads(threads)
 
 
-def _take(cloud: PointCloud, index: np.ndarray) -> PointCloud:
-    if len(index) == len(cloud):
-        return cloud
-    idx = torch.from_numpy(index)
-    return PointCloud(cloud.xyz[idx], cloud.normals[idx], cloud.rgb[idx])
-
-
 def _carry(src: PointCloud, rgb: torch.Tensor, dst: PointCloud, k: int = 8) -> torch.Tensor:
     """Colours of ``src`` carried over the surface to ``dst``'s points (CPU tensors), from ``k`` samples."""
     out = geometry.surface_interpolate(src.xyz.double().numpy(), src.normals.double().numpy(),
@@ -313,8 +307,7 @@ def _transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface:
     device = cfg.resolved_device()
     t_setup = time.perf_counter()
     # geometry is prepared on the CPU whatever device the inputs are on (the result comes back there)
-    content, style = (PointCloud(x.xyz.detach().cpu(), x.normals.detach().cpu(), x.rgb.detach().cpu())
-                      if x.xyz.device.type != "cpu" else x for x in (content, style))
+    content, style = (x.to(device="cpu") if x.xyz.device.type != "cpu" else x for x in (content, style))
     torch.manual_seed(cfg.seed)
     net = networks.load(cfg.network, weights=cfg.resolved_weights(), seed=cfg.network_seed,
                         weights_dir=cfg.weights_dir, **(cfg.network_options or {})).to(dtype=dtype, device=device)
@@ -347,13 +340,13 @@ def _transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface:
     history: list[float] = []
     stage_info: list[dict[str, Any]] = []
     setup_seconds, seconds = plan_seconds, 0.0
-    rgb = c.rgb[torch.from_numpy(stages[0].index)] if len(stages[0].index) < len(c) else c.rgb
+    rgb = c.rgb if len(stages[0].index) == len(c) else c.take(stages[0].index).rgb
     out: Optional[_StageOut] = None
     prev: Optional[PointCloud] = None
     resets = evaluations = 0
     for i, st in enumerate(stages):
         t0 = time.perf_counter()
-        sub = _take(c, st.index)
+        sub = c if len(st.index) == len(c) else c.take(st.index)
         if prev is not None:
             rgb = _carry(prev, out.rgb, sub)
         last = i == len(stages) - 1
@@ -442,9 +435,20 @@ class _Context:
         self.layers, self.style_loss, self.content_layer, self.flat = layers, style_loss, content_layer, flat
 
 
+@dataclass
 class _StageOut:
-    def __init__(self, **kw: Any) -> None:
-        self.__dict__.update(kw)
+    """What one stage hands back: its run, final colours (CPU), losses and what it was run on."""
+
+    run: Any
+    rgb: torch.Tensor
+    final: dict
+    setup_seconds: float
+    step: float
+    style_points: int
+    regularity: float
+    n_free: int
+    raw_offsets: Optional[torch.Tensor]
+    mesh_offsets: Optional[Any]
 
 
 def _run_stage(ctx: _Context, c: PointCloud, init_rgb: torch.Tensor, h: float, field_h: float, steps: int,
@@ -466,8 +470,7 @@ def _run_stage(ctx: _Context, c: PointCloud, init_rgb: torch.Tensor, h: float, f
                          f"increase style_scale or use a larger style")
     nb_c = _to(net.prepare(c, spacing=step, direction=cfg.direction), dev)
     nb_s = _to(net.prepare(s, spacing=step), dev)  # a flat style's frames: its own image axes
-    cd = PointCloud(c.xyz.to(dev), c.normals.to(dev), c.rgb.to(dev)) if dev.type != "cpu" else c
-    sd = PointCloud(s.xyz.to(dev), s.normals.to(dev), s.rgb.to(dev)) if dev.type != "cpu" else s
+    cd, sd = (c, s) if dev.type == "cpu" else (c.to(device=dev), s.to(device=dev))
     with torch.no_grad():
         f_s = net(sd.xyz, sd.normals, sd.rgb, nb_s)
         f_c = net(cd.xyz, cd.normals, cd.rgb, nb_c)

@@ -363,3 +363,15 @@ def test_far_clouds_from_open3d_and_trimesh_keep_float64(offset):
     s = PointCloud.from_trimesh(mesh, 300)
     assert s.xyz.dtype == torch.float64
     assert float((s.xyz - offset).norm(dim=1).max()) < 1.01
+
+
+def test_take_returns_the_points_in_the_order_given_repeats_included():
+    import numpy as np
+    import torch
+
+    from pointstyle import PointCloud
+
+    c = PointCloud.create(np.arange(15, dtype=np.float64).reshape(5, 3) + [0, 0, 0.5], rgb=np.full((5, 3), 0.5))
+    for index in (np.array([3, 0, 3]), torch.tensor([3, 0, 3]), [3, 0, 3]):
+        t = c.take(index)
+        assert len(t) == 3 and torch.equal(t.xyz, c.xyz[[3, 0, 3]]) and torch.equal(t.normals, c.normals[[3, 0, 3]])

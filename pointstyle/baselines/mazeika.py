@@ -155,8 +155,7 @@ def _resample(cloud: PointCloud, n: int, seed: int) -> PointCloud:
         idx = torch.randperm(m, generator=g)[:n]
     else:
         idx = torch.cat([torch.randperm(m, generator=g), torch.randint(m, (n - m,), generator=g)])
-    idx = idx.to(cloud.xyz.device)
-    return PointCloud(cloud.xyz[idx], cloud.normals[idx], cloud.rgb[idx])
+    return cloud.take(idx)
 
 
 def layer_features(net: torch.nn.Module, xyz: torch.Tensor, normals: torch.Tensor, rgb: torch.Tensor,
