@@ -14,7 +14,13 @@ tensors, with what every caller needs and should not rewrite:
   slices of a sliced Wasserstein loss); the optimiser then restarts;
 - Ctrl-C: the state after the last completed step is kept and the run ends with
   ``stop_reason="interrupted"`` (the CLI then writes nothing);
-- a tqdm progress bar with the loss.
+- a tqdm progress bar with the loss;
+- no evaluation twice: torch's L-BFGS evaluates the objective at the start of
+  every step, where the previous step's line search already did, and the loop
+  reads the loss after each step; both are answered from a memo of the last
+  evaluations, keyed by the parameters' exact values (:class:`_Memo`). With one
+  L-BFGS iteration per step this halves the network evaluations, and the
+  trajectory is the same bytes.
 """
 
 from __future__ import annotations
@@ -45,7 +51,8 @@ class OptimResult:
         seconds: wall time of the loop.
         step_seconds: wall time of each accepted step.
         resets: L-BFGS restarts after a failed line search.
-        evaluations: objective evaluations with a gradient (line-search trials included).
+        evaluations: objective evaluations (line-search trials included; those answered from
+            the memo of evaluated points are not counted).
     """
 
     history: list[float]
@@ -180,9 +187,13 @@ def minimise(
     sched = torch.optim.lr_scheduler.LambdaLR(opt, schedule) if schedule is not None and optimizer == "adam" else None
     evaluations = [0]
     best: list = [math.inf, None]
+    memo = _Memo(params)
 
     def closure() -> torch.Tensor:
         opt.zero_grad()
+        hit = memo.find()
+        if hit is not None:
+            return memo.use(hit)
         loss = _total(objective())
         value = float(loss.detach())
         if not math.isfinite(value):
@@ -191,11 +202,18 @@ def minimise(
             best[0], best[1] = value, [p.detach().clone() for p in params]
         loss.backward()
         evaluations[0] += 1
+        memo.add(loss)
         return loss
 
     def value_now() -> float:
-        with torch.no_grad():
-            return float(_total(objective()))
+        # the loss at the current parameters, with its gradient kept in the memo: the next step's
+        # first evaluation is at this very point (L-BFGS: already evaluated by the line search)
+        memo.keep_current()
+        try:
+            with torch.enable_grad():
+                return float(closure().detach())
+        except _NonFinite:
+            return math.nan
 
     history = [value_now()]
     step_seconds: list[float] = []
@@ -211,6 +229,7 @@ def minimise(
                 opt = new_optimizer()
                 if sched is not None:
                     sched = torch.optim.lr_scheduler.LambdaLR(opt, schedule, last_epoch=-1)
+                memo.clear()  # a new objective: nothing evaluated so far holds
                 history[-1] = value_now()
                 window_start = len(history) - 1
             snapshot = [p.detach().clone() for p in params]
@@ -254,6 +273,45 @@ def minimise(
     finally:
         bar.close()
     return OptimResult(history, stop_reason, time.perf_counter() - t0, step_seconds, resets, evaluations[0])
+
+
+class _Memo:
+    """The objective's evaluations (loss, gradients) since the last accepted step, keyed by the
+    parameters' exact values.
+
+    The lookup compares every parameter with ``torch.equal``, which costs next to nothing beside
+    a network evaluation; a hit gives back the stored loss and a copy of the stored gradients, the
+    same bytes a new evaluation would give for a deterministic objective. An objective that
+    changes between steps must say so through ``refresh`` (the memo is then cleared).
+    """
+
+    def __init__(self, params: Sequence[torch.Tensor]) -> None:
+        self.params = list(params)
+        self.entries: list[tuple[list[torch.Tensor], torch.Tensor, list[Optional[torch.Tensor]]]] = []
+
+    def find(self) -> Optional[int]:
+        for i in range(len(self.entries) - 1, -1, -1):
+            if all(torch.equal(p, x) for p, x in zip(self.params, self.entries[i][0])):
+                return i
+        return None
+
+    def use(self, i: int) -> torch.Tensor:
+        _, loss, grads = self.entries[i]
+        for p, g in zip(self.params, grads):
+            p.grad = None if g is None else g.clone()
+        return loss
+
+    def add(self, loss: torch.Tensor) -> None:
+        self.entries.append(([p.detach().clone() for p in self.params], loss.detach(),
+                             [None if p.grad is None else p.grad.detach().clone() for p in self.params]))
+
+    def keep_current(self) -> None:
+        """Drop every entry but the one at the current parameters (if any)."""
+        i = self.find()
+        self.entries = [] if i is None else [self.entries[i]]
+
+    def clear(self) -> None:
+        self.entries = []
 
 
 class _NonFinite(ArithmeticError):
