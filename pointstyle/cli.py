@@ -409,7 +409,7 @@ def _add_style_options(p: argparse.ArgumentParser, steps_default: int) -> None:
     p.add_argument("--pyramid", default=None, metavar="F,F,1",
                    help="coarse-to-fine stages as fractions 1/F of the working sample (default 16,4,1; 1 = one stage)")
     p.add_argument("--pyramid-steps", dest="pyramid_steps", default=None, metavar="A,B,C",
-                   help="each stage's share of --steps (default 0.6,0.3,0.1)")
+                   help="each stage's share of --steps (default 0.5,0.3,0.2)")
     p.add_argument("--optimizer", default=None, help="lbfgs or adam")
     p.add_argument("--layers", default=None, help="comma-separated taps to match")
     p.add_argument("--content-weight", dest="content_weight", type=float, default=None)

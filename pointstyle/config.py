@@ -155,7 +155,7 @@ class StyleConfig:
     ending in 1; stage ``f`` reads the style reduced ``sqrt(f)`` times. ``(1,)``: one stage. A coarse
     stage under 1000 points is skipped (its steps go to the finest stage); fewer than 10 ``steps`` run in
     one stage; off with ``offsets``."""
-    pyramid_steps: tuple[float, ...] = (0.6, 0.3, 0.1)
+    pyramid_steps: tuple[float, ...] = (0.5, 0.3, 0.2)
     """Each stage's share of ``steps`` (as many as ``pyramid`` has stages; normalised to sum to 1)."""
     device: str = "auto"
     """Where the network, losses and colours live: ``"auto"`` (CUDA when torch sees it, else the CPU),

@@ -113,7 +113,7 @@ def subsample_to(xyz: np.ndarray, target: int, spacing: Optional[float] = None) 
 
 
 def plan_stages(xyz: np.ndarray, spacing: float, detail: Optional[float], steps: int,
-                pyramid: Sequence[int] = (16, 4, 1), pyramid_steps: Sequence[float] = (0.6, 0.3, 0.1),
+                pyramid: Sequence[int] = (16, 4, 1), pyramid_steps: Sequence[float] = (0.5, 0.3, 0.2),
                 min_points: Optional[int] = None) -> tuple[list[Stage], np.ndarray, float]:
     """The stages of a run over a content of positions ``xyz`` (normalised, unit diagonal).
 
