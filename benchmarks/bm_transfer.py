@@ -5,6 +5,7 @@
                                                           # of an older commit; 1M: 3 steps, total projected)
     python benchmarks/bm_transfer.py --chart              # time to quality: default and the unwrap route,
                                                           # several step budgets at each size
+    python benchmarks/bm_transfer.py --replot             # redraw the chart from its results file
     python benchmarks/bm_transfer.py --quick              # 10k only, 20 steps
 
 Content: the demo shape (``pointstyle.data.make_demo.demo_mesh``) sampled to N
@@ -173,10 +174,11 @@ def _chart(rows: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
     colours = {10_000: "tab:blue", 100_000: "tab:orange", 1_000_000: "tab:green"}
     for key, ax, label in (("texture_ratio", axes[0], "texture ratio (lower: nearer the style)"),
-                           ("structure", axes[1], "structure distance (lower: nearer the style)")):
+                           ("pattern", axes[1], "pattern: variogram distance (lower: nearer)"),
+                           ("structure", axes[2], "structure distance (lower: nearer the style)")):
         for (method, n), marker in [((m, n), "o" if m == "pointstyle" else "s")
                                     for m in ("pointstyle", "unwrap-equirect") for n in colours]:
             pts = sorted((r["wall_seconds"], r[key], r["steps"]) for r in rows
@@ -215,6 +217,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--chart", action="store_true")
+    ap.add_argument("--replot", action="store_true", help="redraw the chart from results/transfer_chart.json")
     ap.add_argument("--before", metavar="TREE", help="run the table's cases with the package in TREE")
     ap.add_argument("--settings", default=None, help="JSON of stylize settings for every case (the table)")
     ap.add_argument("--tag", default=None, help="a name for the results files of --settings runs")
@@ -224,6 +227,9 @@ def main() -> None:
     args = ap.parse_args()
     if args.case:
         print(json.dumps(run_case(json.loads(args.case))))
+        return
+    if args.replot:
+        _chart(json.loads((RESULTS / "transfer_chart.json").read_text())["cases"], RESULTS / "time_to_quality.png")
         return
     sizes = [int(s) for s in args.sizes.split(",")] if args.sizes else [10_000, 100_000, 1_000_000]
     probe = _probe()
