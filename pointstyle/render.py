@@ -71,7 +71,8 @@ def render(
     py = size / 2 - p[:, 1] * scale
     depth = p[:, 2]
     h = point_spacing(xyz) if len(xyz) > 2 else extent / 10
-    radius = max(0.7, splat * 1.5 * h * scale)
+    # at least the pixel and its four neighbours: random points a few to a pixel leave no hole
+    radius = max(1.0, splat * 1.5 * h * scale)
     r = int(np.ceil(radius))
     offs = [(dx, dy) for dx in range(-r, r + 1) for dy in range(-r, r + 1) if dx * dx + dy * dy <= radius * radius]
     facing = np.abs(nrm @ cam[2])

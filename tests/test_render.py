@@ -137,3 +137,16 @@ def test_save_png_atomic(tmp_path, sphere):
         save_png(np.zeros_like(img), p, force=False)
     assert p.read_bytes() == before
     assert os.listdir(tmp_path) == ["r.png"]
+
+
+def test_a_dense_random_cloud_renders_without_holes():
+    """Random points several to a pixel (the 1M-point results): no background pixel inside the disc
+    (a splat of one pixel left about e^-density of them empty, white specks on the sheets)."""
+    g = torch.Generator().manual_seed(0)
+    xyz = torch.randn(60_000, 3, generator=g, dtype=torch.float64)
+    xyz = xyz / xyz.norm(dim=1, keepdim=True)
+    dense = PointCloud(xyz, xyz.clone(), torch.tensor([0.2, 0.4, 0.6], dtype=xyz.dtype).expand(60_000, 3))
+    img = render(dense, (0.0, 90.0), size=96, shading=0.0, background=(0.0, 0.0, 0.0))
+    yy, xx = np.mgrid[:96, :96]
+    inside = (xx - 47.5) ** 2 + (yy - 47.5) ** 2 < (0.9 * 48 / 1.05) ** 2
+    assert not (~_foreground(img, (0, 0, 0)))[inside].any()
