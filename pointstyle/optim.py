@@ -283,7 +283,11 @@ class _Memo:
     a network evaluation; a hit gives back the stored loss and a copy of the stored gradients, the
     same bytes a new evaluation would give for a deterministic objective. An objective that
     changes between steps must say so through ``refresh`` (the memo is then cleared).
+    At most :attr:`KEEP` entries are held (each a copy of the parameters and gradients), so a long
+    line search on a large problem does not hold 25 copies; a point that fell out is evaluated again.
     """
+
+    KEEP = 4
 
     def __init__(self, params: Sequence[torch.Tensor]) -> None:
         self.params = list(params)
@@ -302,6 +306,8 @@ class _Memo:
         return loss
 
     def add(self, loss: torch.Tensor) -> None:
+        if len(self.entries) >= self.KEEP:  # a long line search: its earliest trials are the least likely kept
+            self.entries.pop(0)
         self.entries.append(([p.detach().clone() for p in self.params], loss.detach(),
                              [None if p.grad is None else p.grad.detach().clone() for p in self.params]))
 
