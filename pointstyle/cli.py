@@ -373,6 +373,11 @@ def _cmd_networks_eval(args: argparse.Namespace) -> int:
 
 
 def _add_style_options(p: argparse.ArgumentParser, steps_default: int) -> None:
+    from .config import StyleConfig  # the defaults the help names
+
+    def _csv(values) -> str:
+        return ",".join(str(v) for v in values)
+
     p.add_argument("--steps", type=int, default=steps_default, help="optimiser steps at most")
     p.add_argument("--seed", type=int, default=0, help="seed of everything random")
     p.add_argument("--style-scale", type=float, default=None,
@@ -407,9 +412,10 @@ def _add_style_options(p: argparse.ArgumentParser, steps_default: int) -> None:
     p.add_argument("--all-points", dest="all_points", action="store_true",
                    help="optimise every point, not a sample sized by the style's detail")
     p.add_argument("--pyramid", default=None, metavar="F,F,1",
-                   help="coarse-to-fine stages as fractions 1/F of the working sample (default 16,4,1; 1 = one stage)")
+                   help="coarse-to-fine stages as fractions 1/F of the working sample "
+                        f"(default {_csv(StyleConfig.pyramid)}; 1 = one stage)")
     p.add_argument("--pyramid-steps", dest="pyramid_steps", default=None, metavar="A,B,C",
-                   help="each stage's share of --steps (default 0.5,0.3,0.2)")
+                   help=f"each stage's share of --steps (default {_csv(StyleConfig.pyramid_steps)})")
     p.add_argument("--optimizer", default=None, help="lbfgs or adam")
     p.add_argument("--layers", default=None, help="comma-separated taps to match")
     p.add_argument("--content-weight", dest="content_weight", type=float, default=None)

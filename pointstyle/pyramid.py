@@ -33,6 +33,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from .cloud import PointCloud
+from .config import StyleConfig
 from .geometry import grid_subsample, point_spacing
 
 __all__ = ["Stage", "detail_spacing", "subsample_to", "plan_stages", "DENSER", "MIN_STAGE_POINTS", "MIN_PYRAMID_STEPS"]
@@ -113,7 +114,8 @@ def subsample_to(xyz: np.ndarray, target: int, spacing: Optional[float] = None) 
 
 
 def plan_stages(xyz: np.ndarray, spacing: float, detail: Optional[float], steps: int,
-                pyramid: Sequence[int] = (16, 4, 1), pyramid_steps: Sequence[float] = (0.5, 0.3, 0.2),
+                pyramid: Sequence[int] = StyleConfig.pyramid,
+                pyramid_steps: Sequence[float] = StyleConfig.pyramid_steps,
                 min_points: Optional[int] = None) -> tuple[list[Stage], np.ndarray, float]:
     """The stages of a run over a content of positions ``xyz`` (normalised, unit diagonal).
 
