@@ -358,7 +358,8 @@ def _transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface:
         resets += out.run.resets
         evaluations += out.run.evaluations
         stage_info.append({"points": len(sub), "spacing": st.spacing, "steps": st.steps,
-                           "steps_run": len(out.run.history) - 1, "stop_reason": out.run.stop_reason,
+                           "steps_run": len(out.run.history) - 1, "evaluations": out.run.evaluations,
+                           "stop_reason": out.run.stop_reason,
                            "setup_seconds": out.setup_seconds, "seconds": out.run.seconds,
                            "kernel_step": out.step, "style_points": out.style_points})
         prev = sub

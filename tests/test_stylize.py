@@ -328,6 +328,10 @@ def test_lbfgs_line_search_makes_progress_every_step(sphere, stripes_factory):
     res = stylize(sphere, stripes_factory(24, 6), steps=8, progress=False, network="pointnet-mw")
     assert res.info["optimizer_resets"] <= 1
     assert len(res.history) >= 8
+    # about one network evaluation a step: the start of each step is the point the last line
+    # search accepted, answered from minimise's memo (it was 2 or more a step without it)
+    assert res.info["evaluations"] <= 1.5 * len(res.history)
+    assert res.info["stages"][-1]["evaluations"] == res.info["evaluations"]
 
 
 # ---------------------------------------------------------------------------- large coordinates
