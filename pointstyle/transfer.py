@@ -161,6 +161,11 @@ def _neighbour_mean_sq(values: torch.Tensor, nbr: torch.Tensor) -> torch.Tensor:
     return det_mean(((values[:, None, :] - gather_rows(values, nbr)) ** 2).sum(-1))
 
 
+def _laplacian_sq(values: torch.Tensor, nbr: torch.Tensor) -> torch.Tensor:
+    """Mean squared kNN graph Laplacian: each row minus its neighbours' mean (the offsets' regulariser)."""
+    return det_mean(((values - gather_rows(values, nbr).mean(1)) ** 2).sum(-1))
+
+
 def _sparse(matrix: Any, dtype: torch.dtype) -> torch.Tensor:
     coo = matrix.tocoo()
     index = torch.from_numpy(np.stack([coo.row, coo.col]).astype(np.int64))
@@ -182,7 +187,7 @@ class _MeshOffsets:
     its ``M^-1 L`` reaches 1e5: the heights' curvature was ~1e4 times the style's, and the joint
     L-BFGS stalled, colours included. Measured there, the regulariser is now:
 
-    - the cloud's own term on the *samples'* displacement (:meth:`offset_smooth`, same weight and
+    - the cloud's own term on the *samples'* displacement (``_laplacian_sq``, same weight and
       units as for a cloud with free offsets, which converges);
     - the normal displacement smoothed with a Gaussian of radius ``smooth_radius`` sample spacings
       (:attr:`K`, row-normalised, so a length stays < ``limit``): on the ant even a uniform
@@ -234,12 +239,6 @@ class _MeshOffsets:
 
     def sample_displacement(self, d: torch.Tensor) -> torch.Tensor:
         return torch.sparse.mm(self.bary, d)
-
-    @staticmethod
-    def offset_smooth(moved: torch.Tensor, nbr: torch.Tensor, h: float) -> torch.Tensor:
-        """The cloud's kNN term on the samples' displacement ``moved`` (in units of ``h``)."""
-        off = moved / h
-        return det_mean(((off - gather_rows(off, nbr).mean(1)) ** 2).sum(-1))
 
     def fold(self, d: torch.Tensor, tau: float = 0.5) -> torch.Tensor:
         """Mean over faces of ``relu(tau - c1 . c0 / |c0|^2)^2 / tau^2`` (``c``: the cross product of
@@ -340,15 +339,13 @@ def _transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface:
     history: list[float] = []
     stage_info: list[dict[str, Any]] = []
     setup_seconds, seconds = plan_seconds, 0.0
-    rgb = c.rgb if len(stages[0].index) == len(c) else c.take(stages[0].index).rgb
     out: Optional[_StageOut] = None
     prev: Optional[PointCloud] = None
     resets = evaluations = 0
     for i, st in enumerate(stages):
         t0 = time.perf_counter()
         sub = c if len(st.index) == len(c) else c.take(st.index)
-        if prev is not None:
-            rgb = _carry(prev, out.rgb, sub)
+        rgb = sub.rgb if prev is None else _carry(prev, out.rgb, sub)
         last = i == len(stages) - 1
         out = _run_stage(ctx, sub, rgb, st.spacing, st.field_spacing, st.steps, surface if last else None, centre,
                          scale, desc="stylize" if len(stages) == 1 else f"stylize {i + 1}/{len(stages)}", last=last)
@@ -533,11 +530,9 @@ def _run_stage(ctx: _Context, c: PointCloud, init_rgb: torch.Tensor, h: float, f
                     / content_norm
         if cfg.smooth_weight > 0 and nbr is not None:
             out["smooth"] = cfg.smooth_weight * _neighbour_mean_sq(rgb, nbr)
-        if raw_offsets is not None and nbr is not None:  # kNN graph Laplacian: offset minus its neighbours' mean
-            off = (xyz - cd.xyz) / h
-            out["offset_smooth"] = cfg.offset_smooth_weight * det_mean(((off - gather_rows(off, nbr).mean(1)) ** 2).sum(-1))
-        if mesh_offsets is not None:  # the cloud's term on the samples, and no fold (see _MeshOffsets)
-            out["offset_smooth"] = cfg.offset_smooth_weight * mesh_offsets.offset_smooth(xyz - cd.xyz, nbr, h)
+        if cfg.offsets and nbr is not None:  # a cloud's points or a mesh's samples: the same kNN term
+            out["offset_smooth"] = cfg.offset_smooth_weight * _laplacian_sq((xyz - cd.xyz) / h, nbr)
+        if mesh_offsets is not None:  # and no fold (see _MeshOffsets)
             out["fold"] = mesh_offsets.fold_weight * mesh_offsets.fold(d)
         return out
 
