@@ -7,13 +7,18 @@
 """
 
 from ._version import __version__
-from . import errors
-from .cloud import PointCloud
-from .config import StyleConfig, StyleResult
-from .errors import PointstyleError
-from .io import load, save
-from .render import render, sheet
-from .stylize import evaluate_result, stylize
+from . import determinism
+
+# before anything computes: MKL takes its reproducibility mode only before its first computation
+determinism.enable_strict_cnr()
+
+from . import errors  # noqa: E402
+from .cloud import PointCloud  # noqa: E402
+from .config import StyleConfig, StyleResult  # noqa: E402
+from .errors import PointstyleError  # noqa: E402
+from .io import load, save  # noqa: E402
+from .render import render, sheet  # noqa: E402
+from .stylize import evaluate_result, stylize  # noqa: E402
 
 __all__ = ["PointCloud", "load", "save", "stylize", "evaluate_result", "StyleConfig", "StyleResult", "render",
            "sheet", "errors", "PointstyleError", "__version__"]

@@ -28,12 +28,30 @@ threads, and over repeated runs at 2):
   8192 elements and ``gemm`` splits the inner dimension of ``F^T F`` when it is
   the point count. :func:`det_dot` is ``det_sum(a * b)``; :func:`det_gram` sums
   fixed blocks of rows (``bmm`` over the blocks, then :func:`det_sum`).
+- **Matmuls with a point dimension** (``(N, K) @ (K, M)``): which rows or
+  columns a thread gets decides which of MKL's kernels (the main one or an edge
+  one, with another order of adds) computes them. With MKL's AVX-512 kernels
+  this happened not to matter for the shapes of a run; with its AVX2 kernels
+  (an AVX2 CPU, or ``MKL_ENABLE_INSTRUCTIONS=AVX2``) ``(N, 27) @ (27, 64)``,
+  ``(N, 3) @ (3, 64)`` or ``(57, 256) @ (256, 4608)`` change in the last bit
+  between 1 and 2 threads. MKL's *strict CNR mode* (conditional numerical
+  reproducibility) makes ``?gemm`` give the same bytes at any thread count on
+  its AVX2 and AVX-512 branches (Intel's reproducibility conditions): importing
+  pointstyle turns it on (:func:`enable_strict_cnr`). MKL takes the mode only
+  before its first computation; if torch computed something first, deterministic
+  runs fall back to one thread (:func:`blas_thread_deterministic`). Tried and
+  dropped: one-thread tiles in Python threads (right after a multi-threaded op,
+  OpenMP's idle team spins on the second core: 1.6x slower end to end).
+- **A lone ``bmm`` entry** (a Gram of at most 512 rows): MKL's batched gemm is
+  not among the strict-CNR routines and splits a lone entry's inner dimension
+  by thread; :func:`det_bmm` runs a short batch on one thread.
 
-Ops found thread-count independent (checked at 1 to 4 threads): gathers and
+Ops found thread-count independent (checked at 1 to 3 threads, with MKL's
+AVX-512 and AVX2 kernels; the determinism tests run both): gathers and
 ``index_select``/``index_add_``, ``scatter_add`` along a permutation (the
-backward of a sort's gather), matmuls whose inner dimension is a channel count
-(at most a few hundred), ``bmm``, reductions to many outputs, elementwise
-arithmetic, ``sqrt``, ``tanh``, ``exp``, ``lerp``, ``addcmul``/``addcdiv``.
+backward of a sort's gather), sparse CSR times dense, ``bmm`` over four or more
+blocks, reductions to many outputs, elementwise arithmetic, ``sqrt``, ``tanh``,
+``exp``, ``lerp``, ``addcmul``/``addcdiv``.
 
 ``torch.use_deterministic_algorithms(True)`` makes the indexing backward serial,
 but covers none of the other three.
@@ -41,12 +59,18 @@ but covers none of the other three.
 
 from __future__ import annotations
 
-from typing import Optional
+import ctypes
+import os
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
+from typing import Callable, Iterator, Optional, Sequence, TypeVar
 
 import torch
 import torch.nn.functional as F
 
-__all__ = ["BLOCK", "CHUNK", "det_sum", "det_mean", "det_dot", "det_gram", "det_silu", "gather_rows"]
+__all__ = ["BLOCK", "CHUNK", "det_sum", "det_mean", "det_dot", "det_gram", "det_bmm", "det_silu",
+           "gather_rows", "run_single_threaded", "single_threaded_ops",
+           "enable_strict_cnr", "blas_thread_deterministic"]
 
 #: elements per block of a thread-count independent reduction
 BLOCK = 8192
@@ -55,6 +79,8 @@ BLOCK = 8192
 CHUNK = 16384
 #: rows per block of :func:`det_gram`
 GRAM_ROWS = 512
+#: a batch this short runs :func:`det_bmm` on one thread
+BMM_MIN_BATCH = 4
 
 
 def det_sum(x: torch.Tensor, dim: Optional[int] = None) -> torch.Tensor:
@@ -91,14 +117,15 @@ def det_gram(f: torch.Tensor) -> torch.Tensor:
     """``f^T f`` of ``f: (..., N, C)``, shape ``(..., C, C)``, the same bytes at any thread count.
 
     The ``N`` rows are cut into blocks of :data:`GRAM_ROWS` (zero rows pad the
-    last); each block's ``(C, C)`` product is one ``bmm`` entry, and the blocks
-    are summed with :func:`det_sum`. Differentiable.
+    last); each block's ``(C, C)`` product is one :func:`det_bmm` entry (a short
+    batch runs on one thread: MKL's AVX2 kernels split the inner dimension of a
+    lone entry), and the blocks are summed with :func:`det_sum`. Differentiable.
     """
     n, c = f.shape[-2], f.shape[-1]
     lead = f.shape[:-2]
     m = max(1, -(-n // GRAM_ROWS))
     fp = F.pad(f, (0, 0, 0, m * GRAM_ROWS - n)).reshape(-1, GRAM_ROWS, c)
-    blocks = torch.bmm(fp.transpose(1, 2), fp).reshape(*lead, m, c, c)
+    blocks = det_bmm(fp.transpose(1, 2), fp).reshape(*lead, m, c, c)
     return det_sum(blocks, dim=-3)
 
 
@@ -143,3 +170,145 @@ def det_silu(x: torch.Tensor) -> torch.Tensor:
     if not (x.requires_grad and torch.is_grad_enabled()):
         return _chunked(F.silu, x)
     return _SiLU.apply(x)
+
+
+@contextmanager
+def single_threaded_ops() -> Iterator[None]:
+    """Run torch ops (and MKL) on one thread inside the block; the previous count is restored.
+
+    The setting is global in torch: other threads running torch ops meanwhile see 1 thread too.
+    """
+    prev = torch.get_num_threads()
+    if prev == 1:
+        yield
+        return
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(prev)
+
+
+T = TypeVar("T")
+_POOLS: dict[int, ThreadPoolExecutor] = {}
+
+
+def _pool(workers: int) -> ThreadPoolExecutor:
+    if workers not in _POOLS:
+        _POOLS[workers] = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="pointstyle-det")
+    return _POOLS[workers]
+
+
+def run_single_threaded(jobs: Sequence[Callable[[], T]]) -> list[T]:
+    """Run ``jobs`` with torch (and MKL) on one thread each; their results, in order.
+
+    The jobs are cut into ``torch.get_num_threads()`` contiguous groups, one per
+    Python thread (torch ops release the GIL), so the work still uses every
+    core, but each job's bytes are those of a one-thread run, whatever the
+    thread count and whichever group it falls in. Each worker sets its own
+    thread count too: OpenMP's count is per OS thread, and a new thread starts
+    from ``OMP_NUM_THREADS``.
+    """
+    workers = min(torch.get_num_threads(), len(jobs))
+    with single_threaded_ops():
+        if workers <= 1:
+            return [job() for job in jobs]
+
+        def group(part: Sequence[Callable[[], T]]) -> list[T]:
+            # unconditionally: torch's own count is global (already 1 here), but OpenMP's and
+            # MKL's are per OS thread, and a worker's start from OMP_NUM_THREADS and the cores
+            torch.set_num_threads(1)
+            return [job() for job in part]
+
+        q, r = divmod(len(jobs), workers)
+        bounds = [p * q + min(p, r) for p in range(workers + 1)]
+        parts = [jobs[bounds[p]:bounds[p + 1]] for p in range(workers)]
+        return [x for f in [_pool(workers).submit(group, part) for part in parts] for x in f.result()]
+
+
+class _OneThreadBmm(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:  # type: ignore[override]
+        ctx.save_for_backward(a, b)
+        with single_threaded_ops():
+            return torch.bmm(a, b)
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx, grad: torch.Tensor):  # type: ignore[override]
+        a, b = ctx.saved_tensors
+        with single_threaded_ops():
+            ga = torch.bmm(grad, b.transpose(1, 2)) if ctx.needs_input_grad[0] else None
+            gb = torch.bmm(a.transpose(1, 2), grad) if ctx.needs_input_grad[1] else None
+        return ga, gb
+
+
+def det_bmm(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """``torch.bmm(a, b)`` of ``(B, N, K)`` and ``(B, K, M)``, the same bytes at any thread count.
+
+    With fewer entries than :data:`BMM_MIN_BATCH` the product (and its gradient)
+    runs on one thread (MKL's AVX2 gemm splits a lone entry's inner dimension by
+    thread); a longer batch is torch's ``bmm``, which shares whole entries among
+    the threads (checked at 1 to 3 threads with MKL's AVX-512 and AVX2 kernels).
+    Differentiable.
+    """
+    if a.device.type != "cpu" or a.shape[0] >= BMM_MIN_BATCH:
+        return torch.bmm(a, b)
+    if torch.is_grad_enabled() and (a.requires_grad or b.requires_grad):
+        return _OneThreadBmm.apply(a, b)
+    with single_threaded_ops():
+        return torch.bmm(a, b)
+
+
+# ------------------------------------------------------------------ MKL's strict CNR mode
+
+_MKL_CBWR_AUTO = 2
+_MKL_CBWR_STRICT = 0x10000
+_MKL_CBWR_ALL = -1
+_STRICT: Optional[bool] = None
+
+
+def _mkl_cbwr() -> Optional[tuple]:
+    """MKL's ``cbwr`` getter and setter in torch's own (static) MKL, or None where torch has no MKL."""
+    if not torch.backends.mkl.is_available():
+        return None
+    try:
+        lib = ctypes.CDLL(os.path.join(os.path.dirname(torch.__file__), "lib", "libtorch_cpu.so"))
+        get, put = lib.mkl_serv_cbwr_get, lib.mkl_serv_cbwr_set
+    except (OSError, AttributeError):
+        return None
+    get.restype = put.restype = ctypes.c_int
+    get.argtypes = put.argtypes = [ctypes.c_int]
+    return get, put
+
+
+def enable_strict_cnr() -> bool:
+    """Ask torch's MKL for strict conditional numerical reproducibility; True if it is on.
+
+    In strict CNR mode MKL's ``?gemm`` gives the same bytes at any thread count
+    (on its AVX2 and AVX-512 branches, the ones it picks on x86-64 today), at
+    about the same speed. MKL takes the mode only before its first computation
+    in the process, so ``import pointstyle`` asks for it at once; a user's own
+    ``MKL_CBWR`` setting is kept (and counts if it is strict). Without MKL (other
+    builds of torch) this returns True: nothing to ask for.
+    """
+    global _STRICT
+    if _STRICT is not None:
+        return _STRICT
+    api = _mkl_cbwr()
+    if api is None:
+        _STRICT = True
+        return True
+    get, put = api
+    if get(_MKL_CBWR_ALL) & _MKL_CBWR_STRICT:
+        _STRICT = True
+    elif os.environ.get("MKL_CBWR"):  # the user chose a mode: do not override it
+        _STRICT = False
+    else:
+        _STRICT = put(_MKL_CBWR_AUTO | _MKL_CBWR_STRICT) == 0
+    return _STRICT
+
+
+def blas_thread_deterministic() -> bool:
+    """True where torch's matmuls give the same bytes at any thread count (strict CNR is on, or no MKL)."""
+    return enable_strict_cnr()

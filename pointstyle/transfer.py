@@ -32,7 +32,7 @@ from typing import Any, Optional
 import numpy as np
 import torch
 
-from . import geometry
+from . import determinism, geometry
 from ._version import __version__
 from .cloud import PointCloud
 from .colour_field import ColourField
@@ -247,6 +247,19 @@ class _MeshOffsets:
         return det_mean(torch.relu(tau - s) ** 2) / tau ** 2
 
 
+_WARNED_CNR = False
+
+
+def _warn_no_strict_cnr() -> None:
+    global _WARNED_CNR
+    if not _WARNED_CNR:
+        _WARNED_CNR = True
+        warnings.warn("MKL's strict reproducibility mode could not be turned on (torch computed before pointstyle "
+                      "was imported, or MKL_CBWR is set to a non-strict mode), so deterministic runs use one "
+                      "thread. Import pointstyle before running torch code, or set MKL_CBWR=AUTO,STRICT, or pass "
+                      "deterministic=False", RuntimeWarning, stacklevel=3)
+
+
 def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface: Optional[Any] = None
              ) -> StyleResult:
     """Run pointstyle's optimiser (see the module docstring); ``stylize(method="pointstyle")``.
@@ -276,9 +289,13 @@ def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface: 
         cfg = cfg.replace(network=cfg.resolved_network(image_style=is_flat(style)))
     threads = torch.get_num_threads()
     run_threads = cfg.threads or threads
-    if cfg.deterministic and run_threads > 1 and not networks.thread_deterministic(cfg.network):
-        # a network whose backward reduces in thread-dependent order (none of the built-in ones):
-        # one thread, so the same seed gives the same bytes at any thread count
+    if cfg.deterministic and run_threads > 1 and not (networks.thread_deterministic(cfg.network)
+                                                       and determinism.blas_thread_deterministic()):
+        # a network whose backward reduces in thread-dependent order (none of the built-in ones), or
+        # MKL without strict CNR (torch computed before pointstyle was imported): one thread, so the
+        # same seed gives the same bytes at any thread count
+        if not determinism.blas_thread_deterministic():
+            _warn_no_strict_cnr()
         run_threads = 1
     if run_threads == threads:
         return _transfer(content, style, cfg, surface)

@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import pointstyle
 
@@ -22,9 +23,9 @@ import pointstyle
 ROOT = Path(pointstyle.__file__).resolve().parents[1]
 
 
-def _run_python(code: str, threads: int, *args: str) -> str:
+def _run_python(code: str, threads: int, *args: str, env: dict | None = None) -> str:
     env = {**os.environ, "OMP_NUM_THREADS": str(threads), "MKL_NUM_THREADS": str(threads),
-           "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+           "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]), **(env or {})}
     proc = subprocess.run([sys.executable, "-c", code, str(threads), *args], capture_output=True, text=True,
                           timeout=300, env=env)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
@@ -47,8 +48,10 @@ print(json.dumps({"rgb": hashlib.sha256(rgb.tobytes()).hexdigest(), "dtype": str
 """
 
 
-def test_stylize_same_bytes_at_1_and_2_threads_and_run_to_run():
-    runs = [json.loads(_run_python(_STYLIZE, t).strip().splitlines()[-1]) for t in (1, 2, 2)]
+@pytest.mark.parametrize("mkl", [{}, {"MKL_ENABLE_INSTRUCTIONS": "AVX2"}], ids=["mkl-native", "mkl-avx2"])
+def test_stylize_same_bytes_at_1_and_2_threads_and_run_to_run(mkl):
+    """Also with MKL's AVX2 kernels (an AVX2 CPU's), whose narrow products split differently by thread."""
+    runs = [json.loads(_run_python(_STYLIZE, t, env=mkl).strip().splitlines()[-1]) for t in (1, 2, 2)]
     assert [r["threads"] for r in runs] == [1, 2, 2]
     one, two_a, two_b = runs
     assert len(one["history"]) >= 4  # tol=0: no early stop, the comparison covers several steps

@@ -15,15 +15,25 @@ import torch
 import torch.nn.functional as F
 
 import pointstyle
-from pointstyle.determinism import BLOCK, CHUNK, det_dot, det_gram, det_mean, det_silu, det_sum, gather_rows
+from pointstyle.determinism import (
+    BLOCK,
+    CHUNK,
+    det_bmm,
+    det_dot,
+    det_gram,
+    det_mean,
+    det_silu,
+    det_sum,
+    gather_rows,
+)
 from pointstyle.optim import LBFGS
 
 ROOT = Path(pointstyle.__file__).resolve().parents[1]
 
 
-def _run_python(code: str, threads: int) -> str:
+def _run_python(code: str, threads: int, **extra_env: str) -> str:
     env = {**os.environ, "OMP_NUM_THREADS": str(threads), "MKL_NUM_THREADS": str(threads),
-           "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+           "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]), **extra_env}
     proc = subprocess.run([sys.executable, "-c", code, str(threads)], capture_output=True, text=True, timeout=300,
                           env=env)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
@@ -114,6 +124,18 @@ def test_gather_rows_matches_indexing():
     assert gather_rows(torch.arange(5.0), torch.tensor([4, 0])).tolist() == [4.0, 0.0]
 
 
+def test_det_bmm_matches_torch_values_and_gradients():
+    g = torch.Generator().manual_seed(1)
+    for batch in (1, 6):  # one thread, and torch's own bmm
+        a = torch.randn(batch, 70, 9, generator=g, dtype=torch.float64, requires_grad=True)
+        b = torch.randn(batch, 9, 5, generator=g, dtype=torch.float64, requires_grad=True)
+        w = torch.randn(batch, 70, 5, generator=g, dtype=torch.float64)
+        got, want = det_bmm(a, b), torch.bmm(a, b)
+        torch.testing.assert_close(got, want, rtol=1e-12, atol=1e-12)
+        for x, y in zip(torch.autograd.grad((got * w).sum(), [a, b]), torch.autograd.grad((want * w).sum(), [a, b])):
+            torch.testing.assert_close(x, y, rtol=1e-12, atol=1e-12)
+
+
 def _rosenbrock(x: torch.Tensor) -> torch.Tensor:
     return (100 * (x[1:] - x[:-1] ** 2) ** 2 + (1 - x[:-1]) ** 2).sum()
 
@@ -168,6 +190,20 @@ x.grad = None
 (gather_rows(x, idx) * torch.randn(9103, 16, 16, generator=g)).sum().backward(); h("gather_grad", x.grad)
 x.grad = None
 (det_gram(x) * torch.randn(16, 16, generator=g)).sum().backward(); h("gram_grad", x.grad)
+# a small Gram (one block: MKL's AVX2 gemm splits its inner dimension by thread)
+f = torch.randn(400, 128, generator=g, requires_grad=True)
+h("gram_one_block", det_gram(f))
+# plain matmuls over a point dimension (MKL's AVX2 kernels give the edge rows or columns of each
+# thread's share to another kernel): the same bytes only with MKL's strict CNR mode, which importing
+# pointstyle turned on. Shapes of VGG19's first conv, its deep convs, a palette projection, forward
+# and backward
+for n, k, m in [(1500, 27, 64), (4624, 64, 27), (4624, 3, 64), (1181, 208, 32), (57, 256, 4608)]:
+    a = torch.randn(n, k, generator=g, requires_grad=True)
+    b = torch.randn(k, m, generator=g, requires_grad=True)
+    c = torch.randn(m, generator=g, requires_grad=True)
+    res = torch.addmm(c, a, b); h(f"mm{n}x{k}x{m}", res)
+    (res * torch.randn(n, m, generator=g)).sum().backward()
+    h(f"mm{n}x{k}x{m}_grad_a", a.grad); h(f"mm{n}x{k}x{m}_grad_b", b.grad); h(f"mm{n}x{k}x{m}_grad_c", c.grad)
 # L-BFGS over 60k variables
 p = torch.zeros(60000, requires_grad=True)
 target = torch.randn(60000, generator=g)
@@ -186,6 +222,45 @@ print(" ".join(f"{k}={v}" for k, v in sorted(out.items())))
 """
 
 
-def test_ops_same_bytes_at_1_2_and_3_threads():
-    runs = {t: _run_python(_OPS, t).strip().splitlines()[-1] for t in (1, 2, 3)}
+#: MKL picks its kernels by CPU; ``MKL_ENABLE_INSTRUCTIONS=AVX2`` runs an AVX2 CPU's on a newer one,
+#: whose own kernels happen to hide the thread dependence of most matmuls (issue 24)
+MKL_KERNELS = [pytest.param({}, id="mkl-native"), pytest.param({"MKL_ENABLE_INSTRUCTIONS": "AVX2"}, id="mkl-avx2")]
+
+
+@pytest.mark.parametrize("mkl", MKL_KERNELS)
+def test_ops_same_bytes_at_1_2_and_3_threads(mkl):
+    runs = {t: _run_python(_OPS, t, **mkl).strip().splitlines()[-1] for t in (1, 2, 3)}
     assert runs[1] == runs[2] == runs[3], runs
+
+
+def test_strict_cnr_is_on_after_import_and_its_absence_is_said():
+    env = {"PYTHONPATH": os.pathsep.join([str(ROOT), str(ROOT / "tests"), os.environ.get("PYTHONPATH", "")])}
+    code = r"""
+import sys, warnings
+import torch
+if sys.argv[2] == "compute-first":  # MKL computes before pointstyle is imported: too late for strict CNR
+    torch.randn(8, 8) @ torch.randn(8, 8)
+import numpy as np
+import pointstyle
+from pointstyle.determinism import blas_thread_deterministic
+torch.set_num_threads(2)
+seen = []
+orig = torch.set_num_threads
+content = pointstyle.PointCloud.create(np.random.default_rng(0).normal(size=(400, 3)))
+image = (np.random.default_rng(0).random((24, 24, 3)) * 255).astype(np.uint8)
+with warnings.catch_warnings(record=True) as w:
+    warnings.simplefilter("always")
+    import pointstyle.transfer as T
+    real = T._transfer
+    T._transfer = lambda *a, **k: (seen.append(torch.get_num_threads()), real(*a, **k))[1]
+    pointstyle.stylize(content, image, steps=1, progress=False)
+print(blas_thread_deterministic(), seen, any("strict reproducibility" in str(x.message) for x in w))
+"""
+    out = {}
+    for mode in ("import-first", "compute-first"):
+        proc = subprocess.run([sys.executable, "-c", code, "2", mode], capture_output=True, text=True, timeout=300,
+                              env={**os.environ, **env, "OMP_NUM_THREADS": "2"})
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        out[mode] = proc.stdout.strip().splitlines()[-1]
+    assert out["import-first"] == "True [2] False"  # strict CNR on: the run keeps its 2 threads, no warning
+    assert out["compute-first"] == "False [1] True"  # too late: one thread, and a warning that says why
