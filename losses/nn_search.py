@@ -24,14 +24,29 @@ expanded score, which in the input dtype can misorder two candidates whose
 squared distances differ by less than about ``eps * (|x|^2 + |y|^2)`` (after
 centring); the returned distances are always recomputed from differences.
 
-Ties and duplicates (deterministic for given inputs):
+Ties and duplicates (one rule for every back end and device, whatever the
+installed scipy or BLAS does with ties):
 
-- ``k = 1``: among candidates with equal (computed) distance the smallest index
-  in ``y`` wins. The chunked search does this by construction (strict
-  improvement across tiles, first maximum within a tile); the KD-tree collapses
-  exact duplicate rows of ``y`` onto their first occurrence before building
-  (between distinct points at exactly equal distance it returns the one the
-  tree reaches first, which is deterministic but not necessarily the smallest).
+- ``k = 1``: among candidates at equal distance the smallest index in ``y``
+  wins.
+
+  * Exact duplicate rows (common in scans: a point written twice) are
+    collapsed onto their first occurrence before any search, in both back
+    ends and, for Chamfer's shared pass, in both directions. Duplicates are
+    found exactly (an integer hash of the float64 bits, then a lexicographic
+    sort), never by a float projection that BLAS may round per row.
+  * Distinct points at exactly equal float64 distance: the KD-tree asks for
+    a second neighbour and, where the two distances are equal, returns the
+    smallest index among every point at that distance. The chunked search
+    keeps the first maximum of its scores, so it returns the smallest index
+    wherever the tied scores are bit-equal too (always for inputs whose
+    scores are exact, such as small integer grids); otherwise its winner is
+    the higher computed score, within rounding of the tie.
+
+  scipy's own order of tied neighbours is not specified (scipy 1.17 returns
+  the later of two copies), and a BLAS may round a dot product differently
+  for the same column at another place in a tile (MKL's AVX2 kernels do):
+  neither is relied on.
 - ``k > 1``: each row is returned sorted by (distance, index). Which of several
   points tied at the k-th distance is included is deterministic but not
   specified.
@@ -43,14 +58,14 @@ Batched input ``(B, N, D)`` takes optional ``lengths: (B,)``; rows of ``x`` past
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
-from contextlib import contextmanager
 from typing import Any, Callable, Iterator, NamedTuple, Sequence
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
+
+from ..determinism import run_single_threaded
 
 __all__ = [
     "KDTREE_MAX_DIM",
@@ -244,25 +259,50 @@ def _prepare(
 # --------------------------------------------------------------------------- back ends
 
 
-# fixed, irrational-ish weights: a projection under which distinct rows rarely collide
-_HASH_DIRECTION = np.sqrt(np.array([2.0, 3.0, 5.0, 7.0, 11.0, 13.0, 17.0, 19.0])) - 1.0
+_HASH_MULTIPLIER = np.uint64(0x9E3779B97F4A7C15)  # odd 64-bit constant (golden ratio)
 
 
-def _dedup_first(p: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """Unique rows of ``p`` and, for each, the smallest index where it occurs; None if no duplicates."""
+def _row_hash(p: np.ndarray) -> np.ndarray:
+    """``(n,)`` uint64 hash of each row's float64 bits: equal rows always hash equal.
+
+    Integer arithmetic only (no BLAS, no rounding); ``-0.0`` counts as ``0.0``.
+    """
+    bits = np.ascontiguousarray(p + 0.0, dtype=np.float64).view(np.uint64)
+    h = np.zeros(p.shape[0], dtype=np.uint64)
+    with np.errstate(over="ignore"):
+        for j in range(bits.shape[1]):
+            h = (h ^ bits[:, j]) * _HASH_MULTIPLIER
+    return h
+
+
+def _unique_rows(p: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Collapse exact duplicate rows of ``p: (n, D)``; None if there are none.
+
+    Returns ``(first, inverse)``: ``first: (u,)`` the index of each distinct
+    row's first occurrence, increasing (so distinct rows keep their original
+    order and "smallest index" means the same before and after), and
+    ``inverse: (n,)`` the position in ``first`` of every row's copy.
+    """
     if p.shape[0] < 2:
         return None
-    # fast path: equal rows have equal projections; one float sort rules duplicates out
-    h = np.sort(p @ _HASH_DIRECTION[: p.shape[1]] if p.shape[1] <= _HASH_DIRECTION.shape[0] else p.sum(axis=1))
-    if not (h[1:] == h[:-1]).any():
+    h = np.sort(_row_hash(p))
+    if not (h[1:] == h[:-1]).any():  # exact: duplicates would share a hash
         return None
-    order = np.lexsort(p.T[::-1])  # stable: equal rows keep increasing original index
-    s = p[order]
+    q = p + 0.0
+    order = np.lexsort(q.T[::-1])  # stable: equal rows keep increasing original index
+    s = q[order]
     same = np.all(s[1:] == s[:-1], axis=1)
     if not same.any():
         return None
     start = np.concatenate(([True], ~same))
-    return s[start], order[start]
+    group = np.cumsum(start) - 1  # group id of each sorted row
+    first_by_group = order[start]  # lexicographic group order
+    rank = np.argsort(first_by_group, kind="stable")  # groups by first occurrence
+    pos = np.empty_like(rank)
+    pos[rank] = np.arange(rank.shape[0])
+    inverse = np.empty(p.shape[0], dtype=np.int64)
+    inverse[order] = pos[group]
+    return first_by_group[rank], inverse
 
 
 def _kdtree_idx(x: torch.Tensor, y: torch.Tensor, k: int) -> torch.Tensor:
@@ -273,16 +313,45 @@ def _kdtree_idx(x: torch.Tensor, y: torch.Tensor, k: int) -> torch.Tensor:
     yn = y.detach().to("cpu", torch.float64).numpy()
     first = None
     if k == 1:
-        dd = _dedup_first(yn)
+        dd = _unique_rows(yn)
         if dd is not None:
-            yn, first = dd
+            first = dd[0]
+            yn = yn[first]
     tree = cKDTree(yn, balanced_tree=False, compact_nodes=False)
     # threads only pay off for large queries (each call starts its own)
-    _, ii = tree.query(xn, k=k, workers=-1 if xn.shape[0] >= 20000 else 1)
-    ii = np.asarray(ii, dtype=np.int64).reshape(xn.shape[0], k)
+    workers = -1 if xn.shape[0] >= 20000 else 1
+    if k == 1 and yn.shape[0] >= 2:
+        ii = _kdtree_nearest_lowest(tree, xn, yn, workers)
+    else:
+        _, ii = tree.query(xn, k=k, workers=workers)
+        ii = np.asarray(ii, dtype=np.int64).reshape(xn.shape[0], k)
     if first is not None:
         ii = first[ii]
     return torch.from_numpy(ii).to(x.device)
+
+
+def _kdtree_nearest_lowest(tree: Any, xn: np.ndarray, yn: np.ndarray, workers: int) -> np.ndarray:
+    """``(n, 1)`` nearest index, the smallest among distinct points at exactly the same distance.
+
+    One query for two neighbours; only rows whose two distances are equal
+    (recomputed here from differences, not trusted from the tree) look at
+    every point within that distance.
+    """
+    _, ii = tree.query(xn, k=2, workers=workers)
+    ii = np.asarray(ii, dtype=np.int64)
+    d = ((xn[:, None, :] - yn[ii]) ** 2).sum(-1)  # (n, 2), float64 from differences
+    out = np.where(d[:, 1] < d[:, 0], ii[:, 1], ii[:, 0])
+    tied = np.flatnonzero(d[:, 0] == d[:, 1])
+    if tied.size:
+        dmin = d[tied, 0]
+        # every candidate within the tied distance (a hair more, for the tree's own rounding)
+        balls = tree.query_ball_point(xn[tied], np.sqrt(dmin) * (1 + 1e-12) + 1e-300, workers=workers)
+        for row, cand, dm in zip(tied, balls, dmin):
+            c = np.asarray(cand, dtype=np.int64)
+            dc = ((xn[row] - yn[c]) ** 2).sum(-1)
+            best = dc.min()
+            out[row] = c[dc == best].min() if best <= dm else out[row]
+    return out[:, None]
 
 
 def _row_block(
@@ -318,17 +387,6 @@ def _row_block(
     return best_i
 
 
-@contextmanager
-def _single_threaded_ops() -> Iterator[None]:
-    """Run torch ops single-threaded inside the block (restores the previous setting)."""
-    prev = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(prev)
-
-
 def _chunked_idx(x: torch.Tensor, y: torch.Tensor, k: int, *, inner: bool, chunk_size: int) -> torch.Tensor:
     """Exhaustive tiled search: ``(n, k)`` int64 indices maximising the score.
 
@@ -344,10 +402,10 @@ def _chunked_idx(x: torch.Tensor, y: torch.Tensor, k: int, *, inner: bool, chunk
     meanwhile see 1 thread until the search returns.
     """
     first = None
-    if k == 1:  # duplicates of y: search the unique rows, answer the first index (as the KD-tree path)
-        dd = _dedup_first(y.detach().to("cpu", torch.float64).numpy())
+    if k == 1:  # duplicates of y: search the distinct rows, answer the first index (as the KD-tree path)
+        dd = _unique_rows(y.detach().to("cpu", torch.float64).numpy())
         if dd is not None:
-            first = torch.from_numpy(dd[1]).to(y.device)
+            first = torch.from_numpy(dd[0]).to(y.device)
             y = y[first]
     n, m = x.shape[0], y.shape[0]
     if inner:
@@ -367,14 +425,11 @@ def _chunked_idx(x: torch.Tensor, y: torch.Tensor, k: int, *, inner: bool, chunk
     def job(i0: int) -> None:
         out[i0 : i0 + cx] = _row_block(x[i0 : i0 + cx], y, bias, alpha, k, cy)
 
-    workers = min(torch.get_num_threads(), len(starts))
-    if x.device.type != "cpu" or workers <= 1 or n * m < (1 << 22):
+    if x.device.type != "cpu":
         for i0 in starts:
             job(i0)
-    else:
-        with _single_threaded_ops(), ThreadPoolExecutor(max_workers=workers) as pool:
-            for f in [pool.submit(job, i0) for i0 in starts]:
-                f.result()
+    else:  # one thread per block of rows: the tiles' bytes (and near-tie choices) do not follow the thread count
+        run_single_threaded([lambda i0=i0: job(i0) for i0 in starts])
     return out if first is None else first[out]
 
 
@@ -398,9 +453,33 @@ def _chunked_pair_idx(x: torch.Tensor, y: torch.Tensor, *, chunk_size: int) -> t
     to the smallest index in both directions (strict improvement, first
     maximum, row blocks merged in order).
 
+    Exact duplicate rows of either set are collapsed onto their first
+    occurrence first (see the module docstring), so which copy wins never
+    rests on the rounding of the tile's matmul.
+
     Returns:
         ``(idx_xy: (n,), idx_yx: (m,))`` int64.
     """
+    ux = _unique_rows(x.detach().to("cpu", torch.float64).numpy())
+    uy = _unique_rows(y.detach().to("cpu", torch.float64).numpy())
+    if ux is None and uy is None:
+        return _chunked_pair_idx_distinct(x, y, chunk_size=chunk_size)
+    xs = x if ux is None else x[torch.from_numpy(ux[0]).to(x.device)]
+    ys = y if uy is None else y[torch.from_numpy(uy[0]).to(y.device)]
+    a, b = _chunked_pair_idx_distinct(xs, ys, chunk_size=chunk_size)
+    # a: for each distinct x, an index into the distinct ys; b likewise the other way
+    if uy is not None:
+        a = torch.from_numpy(uy[0]).to(a.device)[a]
+    if ux is not None:
+        b = torch.from_numpy(ux[0]).to(b.device)[b]
+        a = a[torch.from_numpy(ux[1]).to(a.device)]
+    if uy is not None:
+        b = b[torch.from_numpy(uy[1]).to(b.device)]
+    return a, b
+
+
+def _chunked_pair_idx_distinct(x: torch.Tensor, y: torch.Tensor, *, chunk_size: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`_chunked_pair_idx` on sets without duplicate rows (ties: first maximum)."""
     n, m = x.shape[0], y.shape[0]
     c = y.mean(dim=0)
     x = x - c
@@ -443,13 +522,13 @@ def _chunked_pair_idx(x: torch.Tensor, y: torch.Tensor, *, chunk_size: int) -> t
             idx_xy[i0 : i0 + cx] = best_i
         return col_v, col_i
 
+    # each tile's scores are the same bytes in any group (one thread per group), and the merge keeps
+    # the first maximum: the grouping (by thread count) does not change the result
     groups = _split(starts, min(torch.get_num_threads(), len(starts)))
-    if x.device.type != "cpu" or len(groups) <= 1 or n * m < (1 << 22):
+    if x.device.type != "cpu":
         parts = [job(g) for g in groups]
     else:
-        with _single_threaded_ops(), ThreadPoolExecutor(max_workers=len(groups)) as pool:
-            futures = [pool.submit(job, g) for g in groups]
-            parts = [f.result() for f in futures]
+        parts = run_single_threaded([lambda g=g: job(g) for g in groups])
     col_v, col_i = parts[0]
     for v, i in parts[1:]:  # later groups hold larger row indices: they win only when strictly better
         upd = v > col_v

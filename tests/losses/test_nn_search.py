@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pointstyle.losses import NearestNeighborSearch, gather_points, nearest
+from pointstyle.losses import NearestNeighborSearch, chamfer_distance, gather_points, nearest
 
 import _pointstyle_tests_losses_reference as ref  # registered by conftest.py
 
@@ -94,6 +95,137 @@ def test_equidistant_ties_bruteforce_first_index():
     assert nearest(x, y, method="bruteforce").idx.item() == 1
     assert nearest(x, y, 3, method="bruteforce").idx.tolist() == [[1, 2, 3]]
     assert nearest(x, y, 3, method="kdtree").idx.tolist() == [[1, 2, 3]]
+
+
+def _shuffled_copies(n: int, d: int, copies: int, *, seed: int) -> torch.Tensor:
+    """``n`` separated points, each ``copies`` times, in a seeded random order."""
+    base = ref.separated(n, d, seed=seed)
+    y = torch.cat([base] * copies)
+    return y[torch.randperm(y.shape[0], generator=torch.Generator().manual_seed(seed))]
+
+
+def _first_copy(y: torch.Tensor, idx: torch.Tensor) -> list[int]:
+    return [int((y == y[j]).all(dim=1).nonzero()[0]) for j in idx.tolist()]
+
+
+def _pair_indices(x: torch.Tensor, y: torch.Tensor, method: str) -> tuple[torch.Tensor, torch.Tensor]:
+    """Which point each side of a Chamfer distance uses, read from the gradients of one-hot weights."""
+    xg, yg = x.clone().requires_grad_(), y.clone().requires_grad_()
+    dx, dy = chamfer_distance(xg, yg, reduction="none", method=method, squared=True, chunk_size=4)
+    # d/dy of sum_i |x_i - y_j(i)|^2 weighted by w_i: only y_j(i) gets -2 w_i (x_i - y_j)
+    wx = torch.arange(1, x.shape[0] + 1, dtype=x.dtype)
+    wy = torch.arange(1, y.shape[0] + 1, dtype=y.dtype)
+    gy = torch.autograd.grad((dx * wx).sum(), yg)[0]
+    gx = torch.autograd.grad((dy * wy).sum(), xg)[0]
+    return gy, gx
+
+
+class _BlasLikeRounding:
+    """``torch.addmm`` that rounds each output column a little differently, as some BLAS kernels do.
+
+    MKL's AVX2 kernels give bit-different dot products for the same column at
+    another place in a tile; this makes that happen on every machine (one part
+    in 1e12 per column position, far below any real distance gap here).
+    """
+
+    def __init__(self) -> None:
+        self.orig = torch.addmm
+
+    def __call__(self, bias, a, b, **kw):
+        out = self.orig(bias, a, b, **kw)
+        wobble = 1e-12 * (torch.arange(out.shape[1], dtype=out.dtype) % 5)
+        return out + wobble * out.abs()
+
+
+@pytest.mark.parametrize("d", [3, 16])
+def test_duplicates_go_to_the_first_copy_whatever_the_blas_rounds(monkeypatch, d):
+    y = _shuffled_copies(40, d, 3, seed=40 + d)
+    x = torch.cat([ref.rand(60, d, seed=41) * 3, y[:20]])
+    want = ref.ref_nearest(x, y)[1]
+    gy_want, gx_want = _pair_indices(x, y, "kdtree")
+    monkeypatch.setattr(torch, "addmm", _BlasLikeRounding())
+    for method in ("bruteforce", "kdtree"):
+        got = nearest(x, y, method=method, chunk_size=4)
+        assert torch.equal(got.idx, want), method
+        assert got.idx[:, 0].tolist() == _first_copy(y, got.idx[:, 0])
+    # Chamfer's shared pass: both directions (duplicates in y, and in x: y's copies of x)
+    xx = torch.cat([x, x[:7]])
+    gy, gx = _pair_indices(xx, y, "bruteforce")
+    gy_k, gx_k = _pair_indices(xx, y, "kdtree")
+    torch.testing.assert_close(gy, gy_k, rtol=0, atol=0)
+    torch.testing.assert_close(gx, gx_k, rtol=0, atol=0)
+    # and the duplicate copies of x that are not first receive nothing from y's side
+    assert (gx[x.shape[0]:] == 0).all()
+    gy0, gx0 = _pair_indices(x, y, "bruteforce")
+    torch.testing.assert_close(gy0, gy_want, rtol=0, atol=0)
+    torch.testing.assert_close(gx0, gx_want, rtol=0, atol=0)
+
+
+class _TiesReversed:
+    """A ``cKDTree`` stand-in that lists tied neighbours last index first (scipy's order is unspecified)."""
+
+    from scipy.spatial import cKDTree as _real
+
+    def __init__(self, data, **kw):
+        self._tree = self._real(data, **kw)
+        self._data = np.asarray(data)
+
+    def query(self, x, k=1, **kw):
+        d, i = self._tree.query(x, k=max(k, 8) if k > 1 else k, **kw)
+        d, i = np.atleast_2d(d), np.atleast_2d(i)
+        order = np.lexsort((-i, d), axis=1)  # by distance, then by *decreasing* index
+        d, i = np.take_along_axis(d, order, 1)[:, :k], np.take_along_axis(i, order, 1)[:, :k]
+        return (d, i) if k > 1 else (d[:, 0], i[:, 0])
+
+    def query_ball_point(self, x, r, **kw):
+        return [list(reversed(sorted(c))) for c in self._tree.query_ball_point(x, r, **kw)]
+
+
+def _grid(n: int, d: int, *, seed: int) -> torch.Tensor:
+    """Every point of the integer grid ``{0..n-1}^d``, in a seeded random order."""
+    g = torch.stack(torch.meshgrid(*[torch.arange(n, dtype=torch.float64)] * d, indexing="ij"), -1).reshape(-1, d)
+    return g[torch.randperm(g.shape[0], generator=torch.Generator().manual_seed(seed))]
+
+
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
+def test_equidistant_distinct_points_give_the_smallest_index_in_every_back_end(monkeypatch, dtype):
+    """Half-integer queries on an integer grid are tied between 2, 4 or 8 grid points."""
+    y = _grid(4, 3, seed=5).to(dtype)
+    x = (_grid(3, 3, seed=6) + torch.tensor([0.5, 0.0, 0.5])).to(dtype)
+    x = torch.cat([x, _grid(3, 3, seed=7).to(dtype) + 0.5, y[:9] + torch.tensor([0.5, 0, 0], dtype=dtype)])
+    want = ref.ref_nearest(x, y)[1]
+    dd = ref.pairwise(x, y).sort(dim=1).values
+    assert (dd[:, 1] == dd[:, 0]).sum() >= 54  # the grid's midpoints and cell centres are ties
+    for method in ("kdtree", "bruteforce"):
+        assert torch.equal(nearest(x, y, method=method, chunk_size=4).idx, want), method
+    import scipy.spatial
+
+    monkeypatch.setattr(scipy.spatial, "cKDTree", _TiesReversed)
+    assert torch.equal(nearest(x, y, method="kdtree").idx, want)
+    gy, gx = _pair_indices(x, y, "bruteforce")
+    gy_k, gx_k = _pair_indices(x, y, "kdtree")
+    torch.testing.assert_close(gy, gy_k, rtol=0, atol=0)
+    torch.testing.assert_close(gx, gx_k, rtol=0, atol=0)
+
+
+def test_kdtree_duplicates_do_not_rest_on_scipy_order(monkeypatch):
+    import scipy.spatial
+
+    y = _shuffled_copies(30, 3, 4, seed=9)
+    x = ref.rand(50, 3, seed=10) * 4
+    want = ref.ref_nearest(x, y)[1]
+    monkeypatch.setattr(scipy.spatial, "cKDTree", _TiesReversed)
+    assert torch.equal(nearest(x, y, method="kdtree").idx, want)
+
+
+def test_unique_rows_is_exact_and_keeps_first_occurrence_order():
+    from pointstyle.losses.nn_search import _unique_rows
+
+    p = np.array([[1.0, 2.0], [0.0, -0.0], [1.0, 2.0], [3.0, 1.0], [-0.0, 0.0], [1.0, 2.0 + 1e-16 * 4]])
+    first, inverse = _unique_rows(p)
+    assert first.tolist() == [0, 1, 3, 5]  # 2.0 + 4e-16 is another float: a distinct row
+    assert inverse.tolist() == [0, 1, 0, 2, 1, 3]
+    assert _unique_rows(np.eye(3)) is None
 
 
 @pytest.mark.parametrize("method", ["kdtree", "bruteforce"])
