@@ -141,14 +141,43 @@ def _wasserstein_sorted(xs: torch.Tensor, ys: torch.Tensor, p: float) -> torch.T
 def _sorted_projections(f: torch.Tensor, directions: torch.Tensor) -> torch.Tensor:
     """``(P, N)`` projections of ``f: (N, C)`` on ``directions: (C, P)``, sorted along the last dim.
 
+    Tied projections (equal colours or features: flat regions, a flat start)
+    are ordered by index, so which tied point receives which target, and so
+    the gradient, never depends on a sort's unspecified tie order (numpy's
+    SIMD quicksort orders ties differently on AVX2 and AVX-512 machines).
+
     On the CPU the order comes from numpy's (SIMD) argsort, several times faster
-    than ``torch.sort`` there; the values are then gathered, so autograd sees a gather.
+    than ``torch.sort`` there; then only the positions inside runs of equal
+    values are put in index order (:func:`_ties_by_index`). Without a gradient
+    the tie order cannot matter (the values are the same) and is left as it is.
+    The values are then gathered, so autograd sees a gather.
     """
     proj = (f @ directions).T.contiguous()
     if proj.device.type == "cpu" and proj.dtype in (torch.float32, torch.float64):
-        order = torch.from_numpy(np.argsort(proj.detach().numpy(), axis=-1))
-        return proj.gather(-1, order)
-    return torch.sort(proj, dim=-1).values
+        p = proj.detach().numpy()
+        order = np.argsort(p, axis=-1)
+        if proj.requires_grad:
+            _ties_by_index(np.take_along_axis(p, order, axis=-1), order)
+        return proj.gather(-1, torch.from_numpy(order))
+    return proj.gather(-1, torch.sort(proj, dim=-1, stable=True).indices)
+
+
+def _ties_by_index(s: np.ndarray, order: np.ndarray) -> None:
+    """Reorder ``order: (P, N)`` in place so that within each run of equal sorted values ``s`` the
+    indices increase (the order a stable sort gives); cost follows the number of tied entries."""
+    eq = s[:, 1:] == s[:, :-1]
+    if not eq.any():
+        return
+    tied = np.zeros(s.shape, dtype=bool)
+    tied[:, 1:] |= eq
+    tied[:, :-1] |= eq
+    r, c = np.nonzero(tied)  # row-major: runs are contiguous in this enumeration
+    starts = np.ones(r.shape[0], dtype=bool)
+    inner = c > 0
+    starts[inner] = ~eq[r[inner], c[inner] - 1]
+    run = np.cumsum(starts)
+    idx = order[r, c]
+    order[r, c] = idx[np.lexsort((idx, run))]
 
 
 def _check_directions(directions: object, c: int, ref: torch.Tensor) -> torch.Tensor:

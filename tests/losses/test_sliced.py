@@ -260,3 +260,43 @@ def test_to_size_properties(n, m, c, seed):
     perm_x, perm_y = x[torch.randperm(n, generator=g)], y[torch.randperm(m, generator=g)]
     torch.testing.assert_close(sliced_wasserstein_to_size(perm_x, perm_y, projections=6, seed=seed), v)
     torch.testing.assert_close(SlicedWassersteinToSize(perm_y, n, projections=6, seed=seed)(perm_x), v)
+
+
+def _argsort_ties_reversed(a, axis=-1, kind=None, **kw):
+    """``np.argsort`` that lists tied values last index first (a quicksort's tie order is unspecified)."""
+    a = np.asarray(a)
+    idx = np.broadcast_to(np.arange(a.shape[axis]), a.shape)
+    return np.lexsort((-idx, a), axis=axis) if kind is None else _real_argsort(a, axis=axis, kind=kind, **kw)
+
+
+_real_argsort = np.argsort
+
+
+@pytest.mark.parametrize("to_size", [False, True])
+def test_tied_projections_are_ordered_by_index_whatever_the_sort_does(monkeypatch, to_size):
+    """A flat start (every colour equal) ties every projection: the gradient must not rest on tie order."""
+    x = torch.cat([torch.full((6, 3), 0.5, dtype=torch.float64), ref.rand(4, 3, seed=3)]).requires_grad_()
+    y = ref.rand(10, 3, seed=4)
+    d = random_directions(3, 5, seed=6, dtype=torch.float64)
+
+    def grad() -> torch.Tensor:
+        v = sliced_wasserstein_to_size(x, y, directions=d) if to_size else sliced_wasserstein(x, y, directions=d)
+        return torch.autograd.grad(v, x)[0]
+
+    want = grad()
+    # ties by index: the first copy is matched to the lowest target of the tied run in every slice
+    proj = (x.detach() @ d)
+    assert (proj[:6] == proj[0]).all()
+    monkeypatch.setattr(np, "argsort", _argsort_ties_reversed)
+    assert torch.equal(grad(), want)
+
+
+def test_ties_by_index_equals_a_stable_sort():
+    from pointstyle.losses.sliced import _ties_by_index
+
+    rng = np.random.default_rng(0)
+    p = rng.integers(0, 6, size=(7, 50)).astype(np.float64)  # many runs of ties in every row
+    p[3] = 2.0  # one row all tied
+    order = np.argsort(p, axis=-1)
+    _ties_by_index(np.take_along_axis(p, order, axis=-1), order)
+    np.testing.assert_array_equal(order, np.argsort(p, axis=-1, kind="stable"))
