@@ -57,6 +57,7 @@ from .cloud import PointCloud, numeric_array, precise_dtype
 from .errors import (FileFormatError, InputError, InputFileNotFoundError, InputTypeError, NonFiniteError,
                      OutputError, PointstyleError)
 from .files import write_with
+from .capture import COLMAP_POINT_FILES
 
 __all__ = ["load", "load_mesh", "save", "image_to_cloud", "as_cloud", "as_mesh", "is_mesh_input", "array_to_cloud",
            "CLOUD_EXTS", "MESH_EXTS", "IMAGE_EXTS", "SAVE_EXTS", "MESH_SAVE_EXTS", "MAX_IMAGE_PIXELS"]
@@ -352,6 +353,11 @@ def load(path: PathLike, points: Optional[int] = None, *, seed: int = 0,
     """
     p = _input_file(path)
     ext = p.suffix.lower()
+    if p.name.lower() in COLMAP_POINT_FILES:  # COLMAP's sparse points: a coloured cloud
+        from .capture import read_colmap_points
+
+        cloud = read_colmap_points(p)
+        return cloud.subsample(int(points), seed=seed) if points is not None else cloud
     known = (".ply",) + CLOUD_EXTS + MESH_EXTS + IMAGE_EXTS
     if ext not in known:
         raise FileFormatError(f"{p}: unknown extension {ext!r}; expected one of {', '.join(known)}")
