@@ -3,7 +3,7 @@
     python benchmarks/bm_baselines.py [--steps N] [--points N] [--pairs blob-stripes ...]
     python benchmarks/bm_baselines.py --tsne-sizes 2000 4000 8000   # also time t-SNE against N
 
-For each pair (``pointstyle.bench.pairs``: smooth-coloured shapes, textured images) and
+For each pair (``pointstyle.data.pairs``: smooth-coloured shapes, textured images) and
 each method: wall time (split by stage for the unwrap routes), the network-free
 palette ratio, variogram pattern distance and texture distance
 (``pointstyle.stylize.evaluate_result``), the seam ratio (mean colour
@@ -34,7 +34,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import RESULTS, machine, write_json  # noqa: E402
 
-from pointstyle.bench import METHODS  # noqa: E402
+from pointstyle.apps.bench import METHODS  # noqa: E402
 
 # the bench suite's methods, plus the equirect route with its image optimisation started from noise
 RUNS = {name: METHODS[name] for name in ("pointstyle", "pointstyle-offsets", "pointstyle-offsets-local", "reinhard",
@@ -71,9 +71,10 @@ def main() -> None:
     ap.add_argument("--tag", default="", help="suffix of the output names (baselines<tag>.json ...)")
     args = ap.parse_args()
     import pointstyle as ps
-    from pointstyle import geometry, metrics
-    from pointstyle.bench import pairs
-    from pointstyle.baselines.unwrap import equirect_cut_sides, equirect_seam_bands
+    from pointstyle import metrics
+    from pointstyle.ops import geometry
+    from pointstyle.data.pairs import pairs
+    from pointstyle.metrics import equirect_cut_sides, equirect_seam_bands
     from pointstyle.losses import chamfer_hausdorff
     from pointstyle.render import save_png, sheet
     from pointstyle.stylize import evaluate_result

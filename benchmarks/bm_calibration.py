@@ -6,7 +6,7 @@
 
 For each shape (a torus, the side of a cylinder) and style (regular stripes, a
 brick wall, ``skimage.data.coffee()`` for contrast) the corpus of
-:mod:`pointstyle.metrics.calibration` gives the style laid on the shape by its
+:mod:`pointstyle.data.calibration` gives the style laid on the shape by its
 own angles at ``stylize``'s scale (``ideal``), the ideal's colours in blobs
 (``blotchy``, ``blotchy-coarse``), shuffled (``noise``), Reinhard's recolour
 (``palette-only``), and two near misses (``rotated`` 90 degrees, ``scaled``
@@ -52,9 +52,9 @@ def score_pair(shape, style, *, seed: int = 0, default_steps: int = 0) -> dict:
     import torch
 
     import pointstyle
-    from pointstyle import geometry
+    from pointstyle.ops import geometry
     from pointstyle.io import image_to_cloud
-    from pointstyle.metrics import calibration as cal
+    from pointstyle.data import calibration as cal
     from pointstyle.metrics import neighbour_difference
     from pointstyle.prepare import prepare_style, sampling_regularity
 
@@ -182,7 +182,7 @@ def main(argv=None) -> int:
     import torch
 
     torch.set_num_threads(1)
-    from pointstyle.metrics import calibration as cal
+    from pointstyle.data import calibration as cal
 
     from pointstyle.data.make_demo import demo_style
 

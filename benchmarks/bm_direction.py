@@ -24,7 +24,7 @@ def main() -> None:
     import numpy as np
 
     import pointstyle as ps
-    from pointstyle.bench import pairs
+    from pointstyle.data.pairs import pairs
     from pointstyle.render import save_png, sheet
 
     rows, images = [], []

@@ -168,7 +168,7 @@ def main() -> None:
               f"self-int {r['self_intersections']} watertight {r['watertight']} ({r['wall_seconds']:.0f} s)",
               flush=True)
     write_json("mesh.json", rec)
-    from pointstyle.files import write_text
+    from pointstyle.ops.files import write_text
 
     write_text(to_markdown(rec), RESULTS / "mesh.md", force=True)
     print(f"wrote {RESULTS / 'mesh.json'} and {RESULTS / 'mesh.md'}")

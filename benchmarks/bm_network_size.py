@@ -115,7 +115,7 @@ def main() -> None:
         return
     import pointstyle as ps
     from pointstyle import networks
-    from pointstyle.bench import pairs
+    from pointstyle.data.pairs import pairs
     from pointstyle.render import save_png, sheet
     from pointstyle.stylize import evaluate_result
 

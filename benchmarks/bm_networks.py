@@ -2,7 +2,7 @@
 
     python benchmarks/bm_networks.py [--pairs blob-stripes blob-coffee torus-ihc] [--steps N]
 
-For each pair (``pointstyle.bench.pairs``), ``stylize`` with the default
+For each pair (``pointstyle.data.pairs``), ``stylize`` with the default
 settings on: the ``local`` network with the weights shipped in
 ``networks/weights/local.pt`` (the default; trained by ``pointstyle networks
 train local``), the same architecture with seeded random weights, the
@@ -39,7 +39,7 @@ def main() -> None:
     args = ap.parse_args()
     import pointstyle as ps
     from pointstyle import networks
-    from pointstyle.bench import pairs
+    from pointstyle.data.pairs import pairs
     from pointstyle.render import save_png, sheet
     from pointstyle.stylize import evaluate_result
 

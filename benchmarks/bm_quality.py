@@ -5,7 +5,7 @@
     python benchmarks/bm_quality.py --methods vgg19-gram,local --pairs capsule-bricks --tag _x
 
 For each pair the content is a smooth-coloured shape and the style a textured
-image or cloud (``pointstyle.bench.pairs``). Methods: pointstyle's default
+image or cloud (``pointstyle.data.pairs``). Methods: pointstyle's default
 (``vgg19`` on the surface, Gram + palette term), ``vgg19`` with sliced
 Wasserstein, the library's trained ``local`` network (sliced Wasserstein: the
 default before ``vgg19``; and with Gram), the weight-free oriented ``patch``
@@ -66,12 +66,14 @@ def main() -> None:
     ap.add_argument("--tag", default="", help="suffix of the output files")
     args = ap.parse_args()
     import pointstyle as ps
-    from pointstyle import geometry, metrics
-    from pointstyle.bench import PAIR_NAMES, pairs
+    from pointstyle import metrics
+    from pointstyle.ops import geometry
+    from pointstyle.data.pairs import PAIR_NAMES, pairs
     from pointstyle.baselines import reinhard
     from pointstyle.render import save_png, sheet
     from pointstyle import StyleConfig
-    from pointstyle.prepare import is_flat, normalise_cloud, prepare_style, sampling_regularity
+    from pointstyle.grid import is_flat
+    from pointstyle.prepare import normalise_cloud, prepare_style, sampling_regularity
 
     steps = args.steps or (30 if args.quick else StyleConfig().steps)
     rows = []

@@ -44,11 +44,11 @@ EVAL_POINTS = 25_000
 
 
 def _pair(n: int, pair: str = "demo"):
-    """``(content, style)``: the demo shape and image (the table's pair), or a ``pointstyle.bench.pairs`` name."""
+    """``(content, style)``: the demo shape and image (the table's pair), or a ``pointstyle.data.pairs`` name."""
     import pointstyle as ps
 
     if pair != "demo":
-        from pointstyle.bench import pairs
+        from pointstyle.data.pairs import pairs
 
         (_, content, style), = pairs([pair], n)
         return content, style
@@ -221,7 +221,7 @@ def main() -> None:
     ap.add_argument("--before", metavar="TREE", help="run the table's cases with the package in TREE")
     ap.add_argument("--settings", default=None, help="JSON of stylize settings for every case (the table)")
     ap.add_argument("--tag", default=None, help="a name for the results files of --settings runs")
-    ap.add_argument("--pair", default="demo", help="demo (the table's) or a pointstyle.bench.pairs name")
+    ap.add_argument("--pair", default="demo", help="demo (the table's) or a pointstyle.data.pairs name")
     ap.add_argument("--sizes", default=None, help="comma-separated point counts (default 10000,100000,1000000)")
     ap.add_argument("--case", help=argparse.SUPPRESS)
     args = ap.parse_args()

@@ -68,7 +68,7 @@ def worker(n: int, threads: int, with_local: bool) -> dict:
     import torch.utils.benchmark as tb
 
     from pointstyle import networks
-    from pointstyle.geometry import point_spacing
+    from pointstyle.ops.geometry import point_spacing
     from pointstyle.losses import GramLoss
 
     torch.set_num_threads(threads)

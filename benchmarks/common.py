@@ -21,7 +21,7 @@ def git_commit() -> str | None:
 
 def machine() -> dict[str, Any]:
     """The bench suite's machine description, plus the commit, the memory and the device."""
-    from pointstyle.bench import machine_info
+    from pointstyle.apps.bench import machine_info
 
     mem = None
     try:
@@ -33,14 +33,14 @@ def machine() -> dict[str, Any]:
 
 def peak_rss_gib() -> float:
     """Peak resident memory of this process so far, GiB (``VmHWM``; ``ru_maxrss`` survives exec on Linux)."""
-    from pointstyle.bench import peak_rss_gib as _peak
+    from pointstyle.apps.bench import peak_rss_gib as _peak
 
     return _peak()
 
 
 def write_json(name: str, data: dict[str, Any]) -> Path:
-    """Write ``results/<name>`` atomically (``pointstyle.files.write_json``), replacing an older one."""
-    from pointstyle.files import write_json as _write
+    """Write ``results/<name>`` atomically (``pointstyle.ops.files.write_json``), replacing an older one."""
+    from pointstyle.ops.files import write_json as _write
 
     RESULTS.mkdir(parents=True, exist_ok=True)
     return _write(data, RESULTS / name, force=True)

@@ -2,14 +2,14 @@
 
     python benchmarks/compare_runs_csv.py A/runs.csv B/runs.csv     # exit 0: the same apart from TIMING_COLUMNS
 
-The ignored columns are :data:`pointstyle.sweep.TIMING_COLUMNS` (wall times, peak RSS and the worker's
+The ignored columns are :data:`pointstyle.apps.sweep.TIMING_COLUMNS` (wall times, peak RSS and the worker's
 host:pid), which depend on the machine, the executor and the moment, not on the settings.
 """
 
 import csv
 import sys
 
-from pointstyle.sweep import TIMING_COLUMNS
+from pointstyle.apps.sweep import TIMING_COLUMNS
 
 
 def main(a_path: str, b_path: str) -> int:

@@ -97,7 +97,7 @@ def case_sweep():
     try:
         from pointstyle.apps.sweep import run_sweep
     except ImportError:
-        from pointstyle.sweep import run_sweep
+        from pointstyle.apps.sweep import run_sweep
     cfg = {"sweep": {"name": "hash", "rows": "style_loss", "threads": 1, "render_size": 32, "score": False},
            "fixed": {"pair": "blob-stripes", "points": 400, "steps": 4, "network": "local", "seed": 0},
            "grid": {"style_loss": ["swd", "gram"]}}

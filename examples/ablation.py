@@ -1,4 +1,4 @@
-"""Layer / loss / network ablation on one content/style pair: a thin caller of ``pointstyle.sweep``.
+"""Layer / loss / network ablation on one content/style pair: a thin caller of ``pointstyle.apps.sweep``.
 
     python examples/ablation.py [--steps N] [--out DIR] [--networks patch,local] [--losses swd,gram]
                                 [--points N] [--workers N]
@@ -17,7 +17,7 @@ from __future__ import annotations
 import argparse
 
 from pointstyle import networks
-from pointstyle.sweep import run_sweep
+from pointstyle.apps.sweep import run_sweep
 
 
 def config(nets: list[str], losses: list[str], steps: int, points: int) -> dict:

@@ -170,7 +170,7 @@ def main_mesh(args: argparse.Namespace, exps: list[int]) -> None:
     """The sweep on meshes (``--mesh``)."""
     import trimesh
 
-    from pointstyle.files import write_json
+    from pointstyle.ops.files import write_json
 
     content_mesh = trimesh.creation.icosphere(subdivisions=4)
     content_mesh.visual.vertex_colors = np.tile([200, 200, 200, 255], (len(content_mesh.vertices), 1)).astype(np.uint8)

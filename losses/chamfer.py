@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import torch
 
-from ..determinism import det_mean, det_sum
+from ..ops.determinism import det_mean, det_sum
 from .nn_search import (
     Lengths,
     _batched_idx,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from ..determinism import det_mean
+from ..ops.determinism import det_mean
 
 __all__ = ["content_loss", "ContentLoss"]
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from ..determinism import det_gram, det_mean
+from ..ops.determinism import det_gram, det_mean
 
 __all__ = ["gram_matrix", "gram_loss", "GramLoss"]
 

@@ -65,7 +65,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from ..determinism import run_single_threaded
+from ..ops.determinism import run_single_threaded
 
 __all__ = [
     "KDTREE_MAX_DIM",

@@ -19,7 +19,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from ..determinism import det_mean, det_sum
+from ..ops.determinism import det_mean, det_sum
 from .nn_search import (
     Lengths,
     _NORMALIZE_EPS,

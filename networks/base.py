@@ -10,7 +10,7 @@ from torch import nn
 
 from ..cloud import PointCloud
 from ..errors import ConfigError
-from ..geometry import Neighbourhoods
+from ..ops.geometry import Neighbourhoods
 
 __all__ = ["TapNetwork"]
 
@@ -80,7 +80,7 @@ class TapNetwork(nn.Module, abc.ABC):
         computed once for a cloud whose points do not move. ``spacing`` is the length
         of one kernel unit at level 0 (default: the cloud's point spacing); ``direction``
         the global direction its tangent frames follow (``None``: "up", see
-        :func:`pointstyle.geometry.parse_direction`)."""
+        :func:`pointstyle.ops.geometry.parse_direction`)."""
         return None
 
     def precompute(self, xyz: torch.Tensor, nbh: Any) -> dict[str, Any]:

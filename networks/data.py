@@ -16,7 +16,7 @@ Every sample is made by the library itself from code, never downloaded:
 The texture's characteristic length (stripe or checker period, dot pitch, cell
 size, noise wavelength, ramp length, photograph crop width / 4) is drawn in
 units of the sample's point spacing, ``sqrt(area / N)`` (the unit
-:func:`pointstyle.geometry.point_spacing` estimates and the networks measure
+:func:`pointstyle.ops.geometry.point_spacing` estimates and the networks measure
 their kernels in), log-uniformly inside one of the bins :data:`SCALE_EDGES`
 (3 to 48 spacings: from just above the sampling limit to about the receptive
 field of ``LocalNet``'s deepest layer). On a sparse sample the largest bin can
@@ -51,7 +51,7 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from ..cloud import PointCloud
-from ..geometry import grid_subsample
+from ..ops.geometry import grid_subsample
 
 __all__ = [
     "TEXTURES", "SHAPES", "DEFORMS", "SCALE_EDGES", "IMAGES", "TASKS", "n_classes",

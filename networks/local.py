@@ -30,8 +30,8 @@ import torch
 from torch import nn
 
 from ..cloud import PointCloud
-from ..determinism import det_silu, gather_rows
-from ..geometry import Neighbourhoods, build_neighbourhoods, parse_direction
+from ..ops.determinism import det_silu, gather_rows
+from ..ops.geometry import Neighbourhoods, build_neighbourhoods, parse_direction
 from .base import TapNetwork
 
 __all__ = ["TangentConv", "LocalNet", "kernel_points"]
@@ -54,7 +54,7 @@ def kernel_points(rings: int = 2, per_ring: int = 6, step: float = 0.8) -> torch
     return torch.tensor(pts, dtype=torch.float64)
 
 
-# det_silu: torch's silu, the same bytes at any thread count (pointstyle.determinism)
+# det_silu: torch's silu, the same bytes at any thread count (pointstyle.ops.determinism)
 _ACTIVATIONS = {"relu": torch.relu, "silu": det_silu}
 
 
@@ -193,7 +193,7 @@ class LocalNet(TapNetwork):
     def prepare(self, cloud: PointCloud, *, spacing: Optional[float] = None,
                 direction: Any = None) -> Neighbourhoods:
         """Neighbourhoods and kernel frames; ``direction`` (None, an axis name or a 3-vector) is the
-        global direction the smooth tangent field follows (see :func:`pointstyle.geometry.parse_direction`)."""
+        global direction the smooth tangent field follows (see :func:`pointstyle.ops.geometry.parse_direction`)."""
         up = None if direction is None else parse_direction(direction)
         return build_neighbourhoods(cloud.xyz, cloud.normals, [layer.levels for layer in self.layers], k=self.k,
                                     spacing=spacing, up=up)

@@ -15,8 +15,8 @@ from typing import Any, Optional
 import torch
 
 from ..cloud import PointCloud
-from ..determinism import gather_rows
-from ..geometry import Neighbourhoods, build_neighbourhoods, parse_direction
+from ..ops.determinism import gather_rows
+from ..ops.geometry import Neighbourhoods, build_neighbourhoods, parse_direction
 from .base import TapNetwork
 from .local import TangentConv
 
@@ -51,7 +51,7 @@ class PatchNet(TapNetwork):
     def prepare(self, cloud: PointCloud, *, spacing: Optional[float] = None,
                 direction: Any = None) -> Neighbourhoods:
         """Neighbourhoods and kernel frames; ``direction`` (None, an axis name or a 3-vector) is the
-        global direction the smooth tangent field follows (see :func:`pointstyle.geometry.parse_direction`)."""
+        global direction the smooth tangent field follows (see :func:`pointstyle.ops.geometry.parse_direction`)."""
         up = None if direction is None else parse_direction(direction)
         return build_neighbourhoods(cloud.xyz, cloud.normals, [st.levels for st in self.stencils], k=self.k,
                                     spacing=spacing, up=up)

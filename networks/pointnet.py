@@ -15,7 +15,7 @@ from typing import Optional, Sequence
 import torch
 from torch import nn
 
-from ..geometry import Neighbourhoods
+from ..ops.geometry import Neighbourhoods
 from .base import TapNetwork
 
 __all__ = ["PointNetMW"]

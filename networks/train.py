@@ -8,8 +8,8 @@ another seed is scored during training and at the end.
 
 Inputs reach the network exactly as :func:`pointstyle.stylize` gives them:
 positions centred and scaled to unit bounding-box diagonal
-(:func:`pointstyle.geometry.normalise`), neighbourhoods built with the
-cloud's own :func:`~pointstyle.geometry.point_spacing`, and
+(:func:`pointstyle.ops.geometry.normalise`), neighbourhoods built with the
+cloud's own :func:`~pointstyle.ops.geometry.point_spacing`, and
 ``net(xyz, normals, rgb, nbh)``, so the saved weights mean the same thing
 when ``stylize`` loads them (``weights="trained"``).
 
@@ -40,9 +40,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .. import geometry
+from ..ops import geometry
 from ..cloud import PointCloud
-from ..geometry import Neighbourhoods
+from ..ops.geometry import Neighbourhoods
 from . import _REGISTRY, trainable
 from . import data as D
 from .base import TapNetwork
@@ -230,7 +230,7 @@ def _score(net: TapNetwork, heads: Heads, items: Sequence[Prepared], taps: Seque
 
 # ---------------------------------------------------------------------------- saving
 def _atomic_write(path: Path, blob: bytes) -> None:
-    from ..files import write_with
+    from ..ops.files import write_with
 
     write_with(lambda tmp: tmp.write_bytes(blob), path, force=True)  # the caller checked force already
 

@@ -7,7 +7,7 @@
 """
 
 from ._version import __version__
-from . import determinism
+from .ops import determinism
 
 # before anything computes: MKL takes its reproducibility mode only before its first computation
 determinism.enable_strict_cnr()

@@ -192,7 +192,7 @@ class PointCloud:
                     warnings.warn("rgb looks like 0-255 colours (max > 1); scaling by 1/255", stacklevel=2)
                     c = c / 255.0
         if normals is None:
-            from .geometry import estimate_normals
+            from .ops.geometry import estimate_normals
 
             if x.shape[0] < 3:
                 raise InputError(f"xyz has {x.shape[0]} point(s): normals cannot be estimated from fewer than 3 "

@@ -23,8 +23,8 @@ import torch
 from scipy.spatial import cKDTree
 from torch import nn
 
-from .determinism import det_mean, gather_rows
-from .geometry import grid_subsample
+from .ops.determinism import det_mean, gather_rows
+from .ops.geometry import grid_subsample
 
 __all__ = ["ColourField"]
 

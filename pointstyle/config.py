@@ -275,7 +275,7 @@ class StyleConfig:
         if self.layers is not None and (not self.layers or not all(isinstance(t, str) for t in self.layers)):
             raise ConfigError(f"layers must be a non-empty list of tap names or None, got {list(self.layers)}")
         if self.direction is not None:
-            from .geometry import parse_direction
+            from .ops.geometry import parse_direction
 
             parse_direction(self.direction)  # raises naming `direction`
         self._validate_layer_weights()

@@ -42,10 +42,8 @@ What is read, exactly:
 
 from __future__ import annotations
 
-import math
 import os
 import struct
-import warnings
 import zlib
 from pathlib import Path
 from typing import Any, Optional, Union
@@ -53,11 +51,12 @@ from typing import Any, Optional, Union
 import numpy as np
 import torch
 
+from .capture import COLMAP_POINT_FILES
 from .cloud import PointCloud, numeric_array, precise_dtype
 from .errors import (FileFormatError, InputError, InputFileNotFoundError, InputTypeError, NonFiniteError,
                      OutputError, PointstyleError)
-from .files import write_with
-from .capture import COLMAP_POINT_FILES
+from .grid import MAX_IMAGE_PIXELS, check_max_pixels, image_to_cloud, target_size, unit_float, warn_reduced
+from .ops.files import write_with
 
 __all__ = ["load", "load_mesh", "save", "image_to_cloud", "as_cloud", "as_mesh", "is_mesh_input", "array_to_cloud",
            "CLOUD_EXTS", "MESH_EXTS", "IMAGE_EXTS", "SAVE_EXTS", "MESH_SAVE_EXTS", "MAX_IMAGE_PIXELS"]
@@ -69,9 +68,6 @@ SAVE_EXTS = (".ply", ".pcd")
 #: what :func:`save` writes a mesh to (with its colours, through trimesh; OFF as COFF)
 MESH_SAVE_EXTS = (".ply", ".obj", ".glb", ".gltf", ".off")
 
-#: Images with more pixels than this are area-averaged down to it by :func:`load` and
-#: :func:`image_to_cloud` (2**20 = 1024 x 1024; see the module docstring for why).
-MAX_IMAGE_PIXELS = 1 << 20
 
 PathLike = Union[str, os.PathLike]
 
@@ -176,18 +172,6 @@ def _ply_colour_type(path: Path) -> Optional[str]:
 
 
 # ---------------------------------------------------------------------------- images
-def _target_size(w: int, h: int, pixels: float) -> tuple[int, int]:
-    """The largest ``(w', h')`` with about the aspect ratio of ``(w, h)`` and ``w' * h' <= pixels``."""
-    f = math.sqrt(pixels / (w * h))
-    nw, nh = max(1, int(math.floor(w * f))), max(1, int(math.floor(h * f)))
-    return nw, nh
-
-
-def _reduce_warning(what: str, w: int, h: int, nw: int, nh: int, max_pixels: int) -> None:
-    warnings.warn(f"{what}: the image has {w}x{h} = {w * h} pixels, more than max_pixels={max_pixels}; "
-                  f"reduced by area averaging to {nw}x{nh} before it becomes points", stacklevel=4)
-
-
 def _read_image(p: Path, max_pixels: Optional[int]) -> np.ndarray:
     """An image file as an ``(H, W, 3)`` array: uint8, or float64 in [0, 1] for deeper images."""
     from PIL import Image
@@ -212,23 +196,15 @@ def _read_image(p: Path, max_pixels: Optional[int]) -> np.ndarray:
         raise FileFormatError(f"{p}: cannot read image ({type(exc).__name__}: {exc})") from exc
     w, h = im2.size
     if max_pixels is not None and w * h > max_pixels:
-        nw, nh = _target_size(w, h, max_pixels)
-        _reduce_warning(str(p), w, h, nw, nh, max_pixels)
+        nw, nh = target_size(w, h, max_pixels)
+        warn_reduced(str(p), w, h, nw, nh, max_pixels)
         im2 = im2.resize((nw, nh), Image.BOX)  # area averaging ("I" and "F" resize as 32-bit samples)
     arr = np.asarray(im2)
     if im2.mode == "I":  # 16-bit samples (PNG / TIFF "I;16" and 32-bit "I")
         return np.clip(arr.astype(np.float64) / 65535.0, 0.0, 1.0)
     if im2.mode == "F":
-        return _unit_float(arr.astype(np.float64), str(p))
+        return unit_float(arr.astype(np.float64), str(p))
     return arr
-
-
-def _unit_float(img: np.ndarray, what: str) -> np.ndarray:
-    if not np.isfinite(img).all():
-        raise NonFiniteError(f"{what}: the image has {int((~np.isfinite(img)).sum())} NaN or infinite value(s)")
-    if img.size and img.max() > 1.0:
-        img = img / 255.0
-    return np.clip(img, 0.0, 1.0)
 
 
 def _input_file(path: PathLike) -> Path:
@@ -239,86 +215,6 @@ def _input_file(path: PathLike) -> Path:
     if p.is_dir():
         raise FileFormatError(f"{p}: is a directory, expected a file")
     return p
-
-
-def image_to_cloud(image: Any, *, points: Optional[int] = None,
-                   max_pixels: Optional[int] = MAX_IMAGE_PIXELS) -> PointCloud:
-    """A flat coloured cloud from an image: one point per pixel.
-
-    Args:
-        image: ``(H, W, 3)``, ``(H, W)`` or ``(H, W, 4)`` array: uint8 (0-255),
-            uint16 (0-65535), or float (0-1; 0-255 if some value exceeds 1). A
-            fourth channel is alpha, composited over white.
-        points: if given, the image is resized (area-averaged) so that it has
-            about this many pixels.
-        max_pixels: without ``points``, an image of more pixels is
-            area-averaged down to at most this many, with a warning
-            (``None``: no limit). See the module docstring.
-
-    Returns:
-        Cloud on the z = 0 plane with pixel pitch ``1 / max(H, W)``, normals +z.
-    """
-    from PIL import Image
-
-    img = numeric_array(image, "image", "a numeric array")
-    if img.ndim == 2:
-        img = img[:, :, None]
-    if img.ndim != 3 or img.shape[2] not in (1, 3, 4) or img.shape[0] < 1 or img.shape[1] < 1:
-        raise InputError(f"image must have shape (H, W, 3), (H, W) or (H, W, 4), got {np.asarray(image).shape}")
-    if points is not None and (isinstance(points, bool) or int(points) < 4):
-        raise InputError(f"points must be at least 4 for an image, got {points}")
-    _check_max_pixels(max_pixels)
-    if img.dtype == np.uint8:
-        f = img.astype(np.float64) / 255.0 if img.shape[2] == 4 else None
-    elif img.dtype == np.uint16:
-        f = img.astype(np.float64) / 65535.0
-    elif img.dtype == bool:
-        f = img.astype(np.float64)
-    elif np.issubdtype(img.dtype, np.integer):
-        top = float(img.max()) if img.size else 0.0
-        if img.min() < 0 or top > 65535:
-            raise InputError(f"image: integer values must lie in 0-255 or 0-65535, got range "
-                             f"[{int(img.min())}, {int(top)}]")
-        f = img.astype(np.float64) / (255.0 if top <= 255 else 65535.0)
-    else:
-        f = _unit_float(img.astype(np.float64), "image")
-    if f is not None and f.shape[2] == 4:  # alpha over white
-        a = f[:, :, 3:]
-        f = f[:, :, :3] * a + (1.0 - a)
-    if f is not None and f.shape[2] == 1:
-        f = np.repeat(f, 3, axis=2)
-    if f is None and img.shape[2] == 1:
-        img = np.repeat(img, 3, axis=2)
-    h, w = img.shape[:2]
-    size = None
-    if points is not None:
-        r = math.sqrt(int(points) / (h * w))
-        size = (max(2, int(round(w * r))), max(2, int(round(h * r))))
-    elif max_pixels is not None and h * w > max_pixels:
-        size = _target_size(w, h, max_pixels)
-        _reduce_warning("image", w, h, size[0], size[1], max_pixels)
-    if f is None:  # 8-bit RGB: resized in 8 bits, as before
-        if size is not None:
-            img = np.asarray(Image.fromarray(np.ascontiguousarray(img[:, :, :3])).resize(size, Image.BOX))
-        rgb = img.reshape(-1, 3).astype(np.float64) / 255.0
-        h, w = img.shape[:2]
-    else:
-        if size is not None:
-            f = np.stack([np.asarray(Image.fromarray(np.ascontiguousarray(f[:, :, c], dtype=np.float32))
-                                     .resize(size, Image.BOX), dtype=np.float64) for c in range(3)], -1)
-        h, w = f.shape[:2]
-        rgb = np.clip(f.reshape(-1, 3), 0.0, 1.0)
-    pitch = 1.0 / max(h, w)
-    yy, xx = np.mgrid[0:h, 0:w]
-    xyz = np.stack([xx * pitch, (h - 1 - yy) * pitch, np.zeros_like(xx, dtype=np.float64)], -1).reshape(-1, 3)
-    normals = np.tile(np.array([0.0, 0.0, 1.0]), (h * w, 1))
-    return PointCloud.create(xyz.astype(np.float32), normals.astype(np.float32), rgb.astype(np.float32))
-
-
-def _check_max_pixels(max_pixels: Optional[int]) -> None:
-    if max_pixels is not None and (isinstance(max_pixels, bool) or not isinstance(max_pixels, (int, np.integer))
-                                   or max_pixels < 4):
-        raise InputError(f"max_pixels must be an integer >= 4 or None, got {max_pixels!r}")
 
 
 # ---------------------------------------------------------------------------- load
@@ -366,7 +262,7 @@ def load(path: PathLike, points: Optional[int] = None, *, seed: int = 0,
         raise InputError(f"points must be a positive integer, got {points!r}")
     if ext in IMAGE_EXTS and points is not None and int(points) < 4:
         raise InputError(f"points must be at least 4 for an image, got {points}")
-    _check_max_pixels(max_pixels)
+    check_max_pixels(max_pixels)
     try:
         size = p.stat().st_size
     except OSError as exc:
@@ -597,7 +493,7 @@ def save(obj: Any, path: PathLike, *, force: bool = False) -> Path:
 def _save_mesh(m: Any, p: Path, force: bool) -> Path:
     import trimesh
 
-    from .files import check_output
+    from .ops.files import check_output
 
     ext = p.suffix.lower()
     check_output(p, force=force, exts=MESH_SAVE_EXTS, what="path")

@@ -113,7 +113,7 @@ def _run_reinhard(content: PointCloud, style: PointCloud, **_: Any) -> StyleResu
 
 def _unwrap(projection: str) -> Callable[..., StyleResult]:
     def run(content: PointCloud, style: PointCloud, **options: Any) -> StyleResult:
-        from .baselines.unwrap import flat_cloud_to_image
+        from .grid import flat_cloud_to_image
 
         image = flat_cloud_to_image(style)  # a clear error for a style that is not an image
         t0 = time.perf_counter()

@@ -28,7 +28,7 @@ from typing import Any, Callable, Optional, Sequence, Union
 
 import numpy as np
 
-from . import __version__
+from ._version import __version__
 from .capture import Capture, read_capture
 from .errors import InputError, OutputError
 
@@ -81,7 +81,7 @@ def _stage_done(folder: Path, key: str, files: Sequence[str]) -> bool:
 
 
 def _write_stage(folder: Path, key: str, record: dict[str, Any]) -> None:
-    from .files import write_json
+    from .ops.files import write_json
 
     write_json({"key": key, "version": __version__, **record}, folder / "stage.json", force=True)
 
@@ -138,7 +138,7 @@ def photos(capture: Union[Capture, PathLike], style: Any, out: PathLike, *, reco
         OutputError: ``out`` cannot be written.
     """
     from . import io as ps_io
-    from .files import check_folder
+    from .ops.files import check_folder
     from .reconstruct import ReconstructConfig, reconstruct
     from .render import save_png
     from .stylize import stylize
@@ -253,6 +253,6 @@ def photos(capture: Union[Capture, PathLike], style: Any, out: PathLike, *, reco
 
 
 def _save_npz(path: Path, **arrays: np.ndarray) -> None:
-    from .files import write_with
+    from .ops.files import write_with
 
     write_with(lambda tmp: np.savez(tmp, **arrays), path, force=True, exts=(".npz",))

@@ -16,12 +16,12 @@ import warnings
 import numpy as np
 import torch
 
-from . import geometry
+from .ops import geometry
 from .cloud import PointCloud
 from .errors import InputError
+from .grid import flat_cloud_to_image, is_flat
 
-__all__ = ["normalise_cloud", "sampling_regularity", "prepare_style", "prepare_image_style", "image_pitch", "is_flat",
-           "resample_flat"]
+__all__ = ["normalise_cloud", "sampling_regularity", "prepare_style", "prepare_image_style", "image_pitch", "resample_flat"]
 
 
 def normalise_cloud(cloud: PointCloud, dtype: torch.dtype = torch.float32
@@ -107,13 +107,6 @@ def prepare_style(style: PointCloud, spacing: float, style_scale: float, max_poi
     return s
 
 
-def is_flat(cloud: PointCloud) -> bool:
-    """True for a planar cloud at constant z facing +z (an image read as a cloud)."""
-    z = cloud.xyz[:, 2]
-    extent = float((cloud.xyz.max(0).values - cloud.xyz.min(0).values).max())
-    return bool(float(z.max() - z.min()) <= 1e-6 * max(extent, 1e-12) and (cloud.normals[:, 2] > 0.99).all())
-
-
 def resample_flat(cloud: PointCloud, pitch: float, *, regular: bool, seed: int = 0) -> PointCloud:
     """A flat (z = const) cloud resampled at ``pitch**2`` area per point, on a grid or at
     uniform random positions, its colours interpolated linearly."""
@@ -154,7 +147,7 @@ def prepare_image_style(style: PointCloud, spacing: float, style_scale: float, m
     sparser than that; then the image is first reduced by area averaging (a box
     filter) so that one pixel is one point spacing. A grid larger than
     ``max_points`` pixels is cropped to its centre (texture statistics are
-    stationary). The cloud is laid as :func:`pointstyle.io.image_to_cloud` lays
+    stationary). The cloud is laid as :func:`pointstyle.grid.image_to_cloud` lays
     an image (columns along +x, rows down -y, normals +z), centred at 0.
 
     Args:
@@ -169,7 +162,6 @@ def prepare_image_style(style: PointCloud, spacing: float, style_scale: float, m
     """
     from PIL import Image
 
-    from .baselines.unwrap import flat_cloud_to_image
 
     img = flat_cloud_to_image(style)
     h, w = img.shape[:2]

@@ -10,7 +10,7 @@ on the surface. So pointstyle does not optimise every point of a dense cloud:
   more than :data:`DENSER`), the run works on a voxel subsample of the content
   with about one point per ``d x d`` of surface (:func:`subsample_to`), and
   the colours are carried to every point at the end
-  (:func:`pointstyle.geometry.surface_interpolate`: over the surface, not across
+  (:func:`pointstyle.ops.geometry.surface_interpolate`: over the surface, not across
   thin parts). ``StyleConfig(detail_sample=False)`` optimises every point.
 - **Coarse to fine.** The steps run over a pyramid of samples of the working
   sample: the default ``pyramid=(16, 4, 1)`` is 1/16, 1/4 and all of it, with
@@ -34,7 +34,7 @@ import numpy as np
 
 from .cloud import PointCloud
 from .config import StyleConfig
-from .geometry import grid_subsample, point_spacing
+from .ops.geometry import grid_subsample, point_spacing
 
 __all__ = ["Stage", "detail_spacing", "subsample_to", "plan_stages", "DENSER", "MIN_STAGE_POINTS", "MIN_PYRAMID_STEPS"]
 
@@ -82,7 +82,7 @@ def detail_spacing(style: PointCloud, style_scale: float, flat: bool) -> float:
     x = style.xyz.detach().cpu().double().numpy()
     diag = float(np.linalg.norm(x.max(0) - x.min(0)))
     if flat:  # the grid's pitch from its extent and pixel count
-        from .baselines.unwrap import flat_cloud_to_image
+        from .grid import flat_cloud_to_image
         from .prepare import image_pitch
 
         h, w = flat_cloud_to_image(style).shape[:2]
@@ -92,9 +92,9 @@ def detail_spacing(style: PointCloud, style_scale: float, flat: bool) -> float:
 
 def subsample_to(xyz: np.ndarray, target: int, spacing: Optional[float] = None) -> np.ndarray:
     """Sorted indices of about ``target`` points of ``xyz`` spread evenly over the surface: one
-    per voxel (the point nearest the voxel's centroid, :func:`pointstyle.geometry.grid_subsample`),
+    per voxel (the point nearest the voxel's centroid, :func:`pointstyle.ops.geometry.grid_subsample`),
     the voxel size found by a few secant steps on the count (within 5 %). ``spacing``: the cloud's
-    :func:`~pointstyle.geometry.point_spacing`, if known."""
+    :func:`~pointstyle.ops.geometry.point_spacing`, if known."""
     n = len(xyz)
     if target >= n:
         return np.arange(n)

@@ -15,8 +15,8 @@ from typing import Optional, Sequence, Union
 import numpy as np
 
 from .cloud import PointCloud
-from .prepare import is_flat
-from .geometry import point_spacing
+from .grid import is_flat
+from .ops.geometry import point_spacing
 
 __all__ = ["render", "render_views", "sheet", "save_png", "is_flat", "DEFAULT_VIEWS"]
 
@@ -128,13 +128,13 @@ def save_png(image: np.ndarray, path: Union[str, os.PathLike], *, force: bool = 
     message), then the image goes to a temporary file that is renamed.
 
     Raises:
-        OutputError: see :func:`pointstyle.files.check_output`.
+        OutputError: see :func:`pointstyle.ops.files.check_output`.
         InputError: ``image`` is not an uint8 image array.
     """
     from PIL import Image
 
     from .errors import InputError
-    from .files import write_with
+    from .ops.files import write_with
 
     img = np.asarray(image)
     if img.dtype != np.uint8 or not (img.ndim == 2 or (img.ndim == 3 and img.shape[2] in (3, 4))):

@@ -10,7 +10,8 @@ from __future__ import annotations
 import dataclasses
 from typing import Any, Optional
 
-from . import geometry, methods
+from . import methods
+from .ops import geometry
 from .config import StyleConfig, StyleResult
 from .errors import ConfigError, InputError, UnknownSettingError
 from .io import as_cloud, as_mesh, is_mesh_input

@@ -32,15 +32,16 @@ from typing import Any, Optional
 import numpy as np
 import torch
 
-from . import determinism, geometry
+from .ops import determinism, geometry
 from ._version import __version__
 from .cloud import PointCloud
 from .colour_field import ColourField
 from .config import LOSSES, StyleConfig, StyleResult
-from .determinism import det_mean, gather_rows
+from .ops.determinism import det_mean, gather_rows
 from .errors import ConfigError, InputError
 from .optim import minimise
-from .prepare import is_flat, normalise_cloud, prepare_image_style, prepare_style, sampling_regularity
+from .grid import is_flat
+from .prepare import normalise_cloud, prepare_image_style, prepare_style, sampling_regularity
 
 __all__ = ["transfer", "style_term", "bounded_offsets"]
 

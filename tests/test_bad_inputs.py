@@ -1,4 +1,4 @@
-"""A corpus of bad inputs, through the CLI (``pointstyle.cli.main``, in-process) and the API.
+"""A corpus of bad inputs, through the CLI (``pointstyle.apps.cli.main``, in-process) and the API.
 
 Each case is either
 
@@ -34,7 +34,7 @@ from PIL import Image
 
 import pointstyle
 from pointstyle import PointCloud, errors
-from pointstyle.cli import main
+from pointstyle.apps.cli import main
 
 N = 200  # points of the content: tiny, so a case that reaches the optimiser (steps=1) is fast
 

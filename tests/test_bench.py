@@ -13,8 +13,9 @@ import pytest
 import torch
 
 from pointstyle import PointCloud
-from pointstyle.bench import Suite, classify, pairs, pareto_front, run_suite
-from pointstyle.cli import main
+from pointstyle.apps.bench import Suite, classify, pareto_front, run_suite
+from pointstyle.data.pairs import pairs
+from pointstyle.apps.cli import main
 
 
 def _cloud(n=400, seed=0):
@@ -52,7 +53,7 @@ def test_pairs_are_smooth_contents_and_textured_styles():
     for _, content, style in got:
         assert len(content) == 500 and len(style) > 10_000
     (_, _, cells), = pairs(["torus-cells"], points=500)  # a coloured cloud as the style, not an image
-    from pointstyle.render import is_flat
+    from pointstyle.grid import is_flat
 
     assert not is_flat(cells) and len(cells) == 20000 and float(cells.rgb.std(0).sum()) > 0.3
     with pytest.raises(ValueError, match="unknown pair"):
@@ -124,11 +125,11 @@ def test_a_worker_reports_its_own_peak_memory_not_its_parents():
     import subprocess
     import sys
 
-    from pointstyle.bench import peak_rss_gib
+    from pointstyle.apps.bench import peak_rss_gib
 
     big = np.ones(60_000_000)  # 480 MB touched in this (parent) process
     parent = peak_rss_gib()
-    out = subprocess.run([sys.executable, "-c", "from pointstyle.bench import peak_rss_gib; print(peak_rss_gib())"],
+    out = subprocess.run([sys.executable, "-c", "from pointstyle.apps.bench import peak_rss_gib; print(peak_rss_gib())"],
                          capture_output=True, text=True, timeout=120)
     child = float(out.stdout.strip().splitlines()[-1])
     assert 0.01 < child < parent - 0.3, (child, parent)

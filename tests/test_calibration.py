@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 import torch
 
-from pointstyle import PointCloud, geometry
+from pointstyle import PointCloud
+from pointstyle.ops import geometry
 from pointstyle.io import image_to_cloud
-from pointstyle.metrics import calibration as cal
+from pointstyle.data import calibration as cal
 from pointstyle.metrics import evaluate, structure_distance
 from pointstyle.metrics.structure import patch_distance, patch_sets, surface_patches
 from pointstyle.prepare import prepare_style, sampling_regularity

@@ -1,4 +1,4 @@
-"""cli: ``pointstyle transfer | render | demo`` through ``pointstyle.cli.main``; exit codes; no partial outputs."""
+"""cli: ``pointstyle transfer | render | demo`` through ``pointstyle.apps.cli.main``; exit codes; no partial outputs."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import torch
 from PIL import Image
 
 from pointstyle import PointCloud, load, networks, save
-from pointstyle.cli import main
+from pointstyle.apps.cli import main
 
 
 @pytest.fixture()
@@ -241,7 +241,7 @@ def test_demo_out_is_a_file(tmp_path, capsys):
 def test_module_entry_point_version():
     import pointstyle
 
-    proc = subprocess.run([sys.executable, "-m", "pointstyle.cli", "--version"], capture_output=True, text=True,
+    proc = subprocess.run([sys.executable, "-m", "pointstyle.apps.cli", "--version"], capture_output=True, text=True,
                           timeout=120)
     assert proc.returncode == 0
     assert pointstyle.__version__ in proc.stdout
@@ -352,7 +352,7 @@ def test_networks_eval_json_checked_before_the_evaluation(tmp_path, capsys, monk
 
 # ---------------------------------------------------------------------------- user errors vs bugs
 def test_a_bug_prints_its_traceback_and_exits_1(tmp_path, inputs, capsys, monkeypatch):
-    from pointstyle import cli
+    from pointstyle.apps import cli
 
     def broken(args):
         raise RuntimeError("internal invariant broken")
@@ -367,7 +367,7 @@ def test_a_bug_prints_its_traceback_and_exits_1(tmp_path, inputs, capsys, monkey
 
 @pytest.mark.parametrize("exc", ["pointstyle", "ValueError", "OSError", "TypeError"])
 def test_user_errors_print_one_line_and_exit_2(tmp_path, inputs, capsys, monkeypatch, exc):
-    from pointstyle import cli
+    from pointstyle.apps import cli
     from pointstyle.errors import InputError
 
     def broken(args):
@@ -385,7 +385,7 @@ def test_user_errors_print_one_line_and_exit_2(tmp_path, inputs, capsys, monkeyp
 
 
 def test_cli_direction_and_palette_weight_reach_the_config(tmp_path):
-    from pointstyle.cli import _config_from_args, build_parser
+    from pointstyle.apps.cli import _config_from_args, build_parser
 
     args = build_parser().parse_args(["transfer", "c.ply", "s.png", "-o", str(tmp_path / "o.ply"),
                                       "--direction", "x", "--palette-weight", "2", "--network", "vgg19"])

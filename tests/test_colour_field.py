@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from pointstyle.colour_field import ColourField
-from pointstyle.geometry import grid_subsample, point_spacing
+from pointstyle.ops.geometry import grid_subsample, point_spacing
 
 
 def _field(cloud, levels=(0, 1, 2, 3), k=4):

@@ -70,7 +70,7 @@ def test_a_thread_dependent_network_runs_on_one_thread_unless_told_otherwise(mon
     import pointstyle
     from pointsets import record_run_threads, sphere_points
     from pointstyle import networks
-    from pointstyle.bench import smooth_colours
+    from pointstyle.data.pairs import smooth_colours
 
     seen = record_run_threads(monkeypatch)
 

@@ -1,4 +1,4 @@
-"""The ops of :mod:`pointstyle.determinism` and :class:`pointstyle.optim.LBFGS`: each against
+"""The ops of :mod:`pointstyle.ops.determinism` and :class:`pointstyle.optim.LBFGS`: each against
 torch's own (value and gradient, within round-off) and, in subprocesses, the same
 bytes at 1, 2 and 3 threads on sizes where torch's own op splits by thread."""
 
@@ -15,7 +15,7 @@ import torch
 import torch.nn.functional as F
 
 import pointstyle
-from pointstyle.determinism import (
+from pointstyle.ops.determinism import (
     BLOCK,
     CHUNK,
     det_bmm,
@@ -170,7 +170,7 @@ _OPS = r"""
 import sys, hashlib
 import torch, torch.nn.functional as F
 torch.set_num_threads(int(sys.argv[1]))
-from pointstyle.determinism import det_sum, det_mean, det_dot, det_gram, det_silu, gather_rows
+from pointstyle.ops.determinism import det_sum, det_mean, det_dot, det_gram, det_silu, gather_rows
 from pointstyle.optim import LBFGS
 g = torch.Generator().manual_seed(0)
 out = {}
@@ -242,7 +242,7 @@ if sys.argv[2] == "compute-first":  # MKL computes before pointstyle is imported
     torch.randn(8, 8) @ torch.randn(8, 8)
 import numpy as np
 import pointstyle
-from pointstyle.determinism import blas_thread_deterministic
+from pointstyle.ops.determinism import blas_thread_deterministic
 torch.set_num_threads(2)
 seen = []
 orig = torch.set_num_threads

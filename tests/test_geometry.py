@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pointstyle import PointCloud
-from pointstyle import geometry as G
+from pointstyle.ops import geometry as G
 
 
 def _brute_knn(q: np.ndarray, p: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:

@@ -547,7 +547,7 @@ def test_far_coordinates_round_trip_exactly(tmp_path, offset):
     """A unit sphere offset by 1e6 / 1e9 is kept in float64: not moved, not collapsed to one point."""
     from pointsets import sphere_points
 
-    from pointstyle import geometry
+    from pointstyle.ops import geometry
 
     xyz = sphere_points(300) + offset
     c = PointCloud.create(xyz)  # normals estimated on a centred copy

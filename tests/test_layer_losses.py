@@ -15,7 +15,7 @@ from pointstyle.transfer import style_term
 
 @pytest.fixture(scope="module")
 def pair():
-    from pointstyle.bench import pairs
+    from pointstyle.data.pairs import pairs
 
     (_, content, style), = pairs(["blob-stripes"], 400)
     return content, style

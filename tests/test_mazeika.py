@@ -138,7 +138,8 @@ def test_layer_features_equal_the_network_taps(clouds):
 
 def test_run_losses_are_the_weighted_formulas(clouds):
     """``losses`` of a 1-step run equal the formulas recomputed on the returned cloud."""
-    from pointstyle import geometry, networks
+    from pointstyle import networks
+    from pointstyle.ops import geometry
 
     content, style = clouds
     r = mazeika_transfer(content, style, loss="gram", optimise="rgb", steps=1, style_weight=4.0, content_weight=0.5)

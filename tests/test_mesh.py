@@ -350,13 +350,13 @@ def test_cli_mesh_in_gives_mesh_out(tmp_path):
     style = save(as_cloud(_cloud_array(), "s"), tmp_path / "style.ply")
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     out = tmp_path / "out.glb"
-    run = subprocess.run([sys.executable, "-m", "pointstyle.cli", "transfer", str(src), str(style), "-o", str(out),
+    run = subprocess.run([sys.executable, "-m", "pointstyle.apps.cli", "transfer", str(src), str(style), "-o", str(out),
                           "--method", "reinhard", "--points", "1000", "--quiet"], capture_output=True, text=True,
                          env=env)
     assert run.returncode == 0, run.stderr
     back = load_mesh(out)
     assert np.array_equal(back.faces, _sphere().faces) and back.visual.kind == "vertex"
-    bad = subprocess.run([sys.executable, "-m", "pointstyle.cli", "transfer", str(style), str(style), "-o",
+    bad = subprocess.run([sys.executable, "-m", "pointstyle.apps.cli", "transfer", str(style), str(style), "-o",
                           str(tmp_path / "c.obj"), "--quiet"], capture_output=True, text=True, env=env)
     assert bad.returncode == 2 and "point cloud" in bad.stderr and not (tmp_path / "c.obj").exists()
 

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from pointstyle import stylize
-from pointstyle.cli import main
+from pointstyle.apps.cli import main
 from pointstyle.io import image_to_cloud, save
 from pointstyle.methods import available
 

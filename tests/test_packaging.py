@@ -97,7 +97,7 @@ def test_metadata_and_entry_point(wheel, names):
         eps = zf.read(next(n for n in names if n.endswith(".dist-info/entry_points.txt"))).decode()
         top = zf.read(next(n for n in names if n.endswith(".dist-info/top_level.txt"))).decode().split()
     assert f"Version: {pointstyle.__version__}" in meta
-    assert "pointstyle = pointstyle.cli:main" in eps
+    assert "pointstyle = pointstyle.apps.cli:main" in eps
     assert top == ["pointstyle"]
 
 

@@ -9,8 +9,9 @@ import torch
 
 import pointstyle as ps
 from pointsets import sphere_points
-from pointstyle import geometry, pyramid
-from pointstyle.bench import smooth_colours
+from pointstyle import pyramid
+from pointstyle.ops import geometry
+from pointstyle.data.pairs import smooth_colours
 from pointstyle.errors import ConfigError
 
 
@@ -155,7 +156,7 @@ def test_threads_are_set_for_the_run_and_restored(dense, monkeypatch):
 
 
 def test_cli_run_options(tmp_path, capsys):
-    from pointstyle.cli import main
+    from pointstyle.apps.cli import main
 
     content = tmp_path / "c.ply"
     ps.save(smooth_colours(ps.PointCloud.create(sphere_points(600, seed=0))), content)

@@ -11,7 +11,8 @@ from PIL import Image
 
 from pointstyle import PointCloud, render, sheet
 from pointstyle.io import image_to_cloud
-from pointstyle.render import DEFAULT_VIEWS, is_flat, render_views, save_png
+from pointstyle.grid import is_flat
+from pointstyle.render import DEFAULT_VIEWS, render_views, save_png
 
 
 def _solid(cloud: PointCloud, rgb) -> PointCloud:

@@ -363,7 +363,7 @@ def test_offsets_far_from_the_origin_move_points_by_a_fraction_of_the_diagonal(s
 def test_image_style_grid_rule():
     """One stencil step is one style pixel at style_scale, unless the points are sparser: then the
     image is box-reduced to the point spacing; a large grid is cropped to its centre."""
-    from pointstyle.baselines.unwrap import flat_cloud_to_image
+    from pointstyle.grid import flat_cloud_to_image
     from pointstyle.io import image_to_cloud
     from pointstyle.prepare import image_pitch, prepare_image_style
 

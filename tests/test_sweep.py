@@ -1,4 +1,4 @@
-"""pointstyle.sweep: a TOML grid of runs, resumable, failures recorded, the same table from any executor."""
+"""pointstyle.apps.sweep: a TOML grid of runs, resumable, failures recorded, the same table from any executor."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from pointstyle import sweep
-from pointstyle.cli import main
+from pointstyle.apps import sweep
+from pointstyle.apps.cli import main
 from pointstyle.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -210,7 +210,7 @@ def test_interrupt_leaves_no_half_written_run(config, tmp_path, monkeypatch):
     names = sorted(p.name for p in (tmp_path / "o" / "runs").iterdir())
     assert len([x for x in names if x.endswith(".json")]) == 1 and not [x for x in names if x.startswith(".")]
     # Ctrl-C while a run's files are being written: what was written of it is removed
-    from pointstyle import files
+    from pointstyle.ops import files
 
     def boom(*a, **k):
         raise KeyboardInterrupt

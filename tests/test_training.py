@@ -17,7 +17,7 @@ import pytest
 import torch
 
 from pointstyle import networks, stylize
-from pointstyle.cli import main
+from pointstyle.apps.cli import main
 from pointstyle.networks import data as D
 from pointstyle.networks.evaluate import evaluate
 from pointstyle.networks.train import MAX_BYTES, train

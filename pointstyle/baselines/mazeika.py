@@ -33,7 +33,7 @@ original content.
 Details this module fixes (the paper leaves them open or its setting differs):
 
 - Both clouds are normalised to unit bounding-box diagonal
-  (:func:`pointstyle.geometry.normalise`), as :func:`pointstyle.stylize` does;
+  (:func:`pointstyle.ops.geometry.normalise`), as :func:`pointstyle.stylize` does;
   the result is returned in the content's original coordinates.
 - Their PointNet took a fixed number of points, so the style is resampled to
   the content's ``N`` points (a seeded random subset; with replacement where the
@@ -57,7 +57,7 @@ from typing import Any, Optional
 import numpy as np
 import torch
 
-from .. import geometry
+from ..ops import geometry
 from .._version import __version__
 from ..cloud import PointCloud
 from ..config import StyleResult

@@ -10,7 +10,7 @@ projected to a pixel of an image, either
 
 the points' colours are averaged per pixel and the empty pixels filled from the
 nearest filled one, Gatys et al. (2016) style transfer runs on that image with
-VGG19 (:mod:`pointstyle.baselines.vgg`), and each point takes the colour of its
+VGG19 (:mod:`pointstyle.baselines.gatys`), and each point takes the colour of its
 pixel. The route's known faults come with the construction: the
 equirectangular image is cut at ``phi = +-pi`` (neighbours across the cut are
 optimised as the two far edges of the image, which Gatys treats as unrelated:
@@ -41,16 +41,15 @@ import numpy as np
 import torch
 
 from ..cloud import PointCloud
-from .vgg import fill_empty, gatys, load_vgg19
+from ..grid import fill_empty, flat_cloud_to_image
+from ..ops.vgg import load_vgg19
+from .gatys import gatys
 
 __all__ = [
     "equirect_project",
-    "equirect_seam_bands",
-    "equirect_cut_sides",
     "tsne_project",
     "rasterise",
     "unwrap_transfer",
-    "flat_cloud_to_image",
     "DEFAULT_SIZES",
 ]
 
@@ -115,57 +114,6 @@ def equirect_project(xyz: Any, size: Sequence[int] = DEFAULT_SIZES["equirect"]) 
     u = np.floor(m * (phi + math.pi) / (2.0 * math.pi)).astype(np.int64) % m
     v = np.minimum(np.floor(n * theta / math.pi).astype(np.int64), n - 1)
     return np.stack([u, v], axis=1)
-
-
-def equirect_cut_sides(xyz: Any, width: float, phi: float = math.pi) -> np.ndarray:
-    """Which side of the meridian ``phi`` (about the centroid) each point near it lies on.
-
-    For :func:`pointstyle.metrics.cut_ratio`: ``phi = pi`` is the equirectangular
-    unwrap's cut (the image's left and right borders); any other meridian, such
-    as ``phi = 0``, is a control where the image is continuous.
-
-    Args:
-        xyz: ``(P, 3)`` positions.
-        width: how far from the meridian's half-plane a point may lie (e.g. three spacings).
-        phi: the meridian's longitude in radians.
-
-    Returns:
-        ``(P,)`` int64: 0 or 1 for the two sides (longitude below / above ``phi``,
-        modulo ``2 pi``) within ``width`` of the half-plane, -1 elsewhere.
-    """
-    p = _as_numpy("xyz", xyz)
-    if not (width > 0 and math.isfinite(width)):
-        raise ValueError(f"width must be a positive number, got {width}")
-    c = p - p.mean(axis=0)
-    u = np.array([math.cos(phi), math.sin(phi)])  # along the half-plane
-    w = np.array([-math.sin(phi), math.cos(phi)])  # across it, towards growing longitude
-    along = c[:, :2] @ u
-    across = c[:, :2] @ w
-    out = np.where(across >= 0, 1, 0).astype(np.int64)
-    out[(along <= 0) | (np.abs(across) >= width)] = -1
-    return out
-
-
-def equirect_seam_bands(xyz: Any, width: float) -> tuple[np.ndarray, np.ndarray]:
-    """The points an equirectangular unwrap (:func:`equirect_project`) cuts or squashes.
-
-    Args:
-        xyz: ``(P, 3)`` positions.
-        width: half-width of each band, in the units of ``xyz`` (e.g. two point spacings).
-
-    Returns:
-        ``(seam, poles)``: boolean ``(P,)`` masks of the points within ``width`` of
-        the cut half-plane (``phi = +-pi``: ``x < 0``, ``|y| < width`` about the
-        centroid), and of the points within ``width`` of the polar axis (the
-        ``z`` line through the centroid, where one pixel row holds a whole ring).
-    """
-    p = _as_numpy("xyz", xyz)
-    if not (width > 0 and math.isfinite(width)):
-        raise ValueError(f"width must be a positive number, got {width}")
-    c = p - p.mean(axis=0)
-    seam = (c[:, 0] < 0) & (np.abs(c[:, 1]) < width)
-    poles = np.hypot(c[:, 0], c[:, 1]) < width
-    return seam, poles
 
 
 def _normalised_xyz(p: np.ndarray) -> np.ndarray:
@@ -272,63 +220,6 @@ def rasterise(pix: Any, rgb: Any, size: Sequence[int]) -> tuple[np.ndarray, np.n
     return np.clip(img, 0.0, 1.0).astype(np.float32), mask
 
 
-def flat_cloud_to_image(cloud: PointCloud) -> np.ndarray:
-    """The ``(H, W, 3)`` image behind a flat cloud made by :func:`pointstyle.io.image_to_cloud`.
-
-    The grid is inferred from the cloud: the distinct x positions are the
-    columns, the distinct y positions the rows (``y`` grows upwards, so the
-    largest y is row 0). Any regular grid on a plane ``z = const`` with one
-    point per cell works, in any point order (a resized image read by
-    :func:`pointstyle.load` too), up to about 10 000 pixels a side (positions
-    closer than 1e-4 of the extent count as one).
-
-    Args:
-        cloud: a flat grid cloud.
-
-    Returns:
-        ``(H, W, 3)`` float64 image in ``[0, 1]`` (``np.round(img * 255)``
-        gives back a uint8 source exactly).
-
-    Raises:
-        TypeError: ``cloud`` is not a :class:`~pointstyle.PointCloud`.
-        ValueError: the cloud is not flat, or not a full regular grid.
-    """
-    if not isinstance(cloud, PointCloud):
-        raise TypeError(f"cloud must be a PointCloud, got {type(cloud).__name__}")
-    xyz, _, rgb = (a.astype(np.float64) for a in cloud.numpy())
-    extent = float((xyz.max(0) - xyz.min(0)).max())
-    tol = 1e-4 * max(extent, 1e-12)
-    if np.ptp(xyz[:, 2]) > tol:
-        raise ValueError(f"cloud is not a flat image grid: z varies by {np.ptp(xyz[:, 2]):.3g} "
-                         "(expected a cloud from pointstyle.io.image_to_cloud, all points at one z)")
-
-    def axis(vals: np.ndarray, name: str) -> tuple[np.ndarray, int]:
-        s = np.sort(vals)
-        groups = 1 + int((np.diff(s) > tol).sum())
-        if groups == 1:
-            return np.zeros(len(vals), dtype=np.int64), 1
-        pitch = (s[-1] - s[0]) / (groups - 1)
-        k = (vals - s[0]) / pitch
-        ki = np.rint(k)
-        if np.abs(k - ki).max() > 0.01:
-            raise ValueError(f"cloud is not a flat image grid: its {groups} distinct {name} positions "
-                             "are not evenly spaced")
-        return ki.astype(np.int64), groups
-
-    col, w = axis(xyz[:, 0], "x")
-    row_up, h = axis(xyz[:, 1], "y")
-    if h * w != len(xyz):
-        raise ValueError(f"cloud is not a flat image grid: {w} columns x {h} rows = {w * h} cells, "
-                         f"but the cloud has {len(xyz)} points")
-    row = h - 1 - row_up
-    cell = row * w + col
-    if np.bincount(cell, minlength=h * w).max() != 1:
-        raise ValueError("cloud is not a flat image grid: some grid cells hold more than one point")
-    img = np.empty((h * w, 3), dtype=np.float64)
-    img[cell] = rgb
-    return np.clip(img.reshape(h, w, 3), 0.0, 1.0)
-
-
 def _resize_short_side(img: np.ndarray, short: int) -> np.ndarray:
     """Resize (Lanczos) so that the shorter side is ``short`` pixels, aspect kept."""
     from PIL import Image
@@ -380,7 +271,7 @@ def unwrap_transfer(
     Args:
         content: the cloud to stylise.
         style_image: ``(H, W, 3)`` uint8 / float ``[0, 1]`` image, or a flat
-            cloud from :func:`pointstyle.io.image_to_cloud` /
+            cloud from :func:`pointstyle.grid.image_to_cloud` /
             :func:`pointstyle.load` of an image file (see
             :func:`flat_cloud_to_image`). It is resized (Lanczos) so that its
             short side equals the projection image's short side.
@@ -388,10 +279,10 @@ def unwrap_transfer(
             (:func:`tsne_project`).
         size: ``(M, N)`` = width, height of the projection image (default
             ``(256, 128)`` for equirect, ``(192, 192)`` for tsne).
-        steps: L-BFGS iterations of :func:`~pointstyle.baselines.vgg.gatys`
+        steps: L-BFGS iterations of :func:`~pointstyle.baselines.gatys.gatys`
             (about ``1.25 * steps`` VGG forward + backward passes at most).
         content_weight, style_weight: Gatys's ``alpha`` and ``beta`` (see
-            :func:`~pointstyle.baselines.vgg.gatys` for the exact loss).
+            :func:`~pointstyle.baselines.gatys.gatys` for the exact loss).
         use_normals: t-SNE on xyz + normals instead of xyz (tsne only).
         perplexity: t-SNE perplexity.
         seed: t-SNE ``random_state`` and the noise of ``init="noise"``.

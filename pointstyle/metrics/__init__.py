@@ -8,13 +8,11 @@
   bidirectional nearest-neighbour distance between rotation-normalised colour
   patches of the result and of the style (:func:`structure_distance`; the
   measure of structure that passes the calibration of
-  :mod:`~pointstyle.metrics.calibration`, where the variogram fails);
-- :mod:`~pointstyle.metrics.calibration`: a corpus of results with a known
-  order (the style laid on a torus or cylinder by its angles, blotchy, noise,
-  palette-only, near misses) to check the measures against;
+  :mod:`~pointstyle.data.calibration`, where the variogram fails);
 - :mod:`~pointstyle.metrics.seams`: colour jumps across a suspected cut
   (:func:`cut_ratio`) or inside a band such as an unwrap's poles
-  (:func:`seam_ratio`);
+  (:func:`seam_ratio`), and where an equirectangular unwrap cuts and squashes
+  (:func:`equirect_cut_sides`, :func:`equirect_seam_bands`);
 - :mod:`~pointstyle.metrics.content`: luminance kept, Chamfer / Hausdorff and
   normal consistency against the content (:func:`content_preservation`);
 - :mod:`~pointstyle.metrics.views`: the literature's VGG19 Gram style and
@@ -22,7 +20,10 @@
   network).
 
 All but the view losses are network-free (numpy / scipy, float64), so a method
-cannot score well by fooling its own features. Every name is importable from
+cannot score well by fooling its own features. The measures are checked
+against a corpus of results of known order (the style laid on a torus by its
+angles, blotchy, noise, palette-only, near misses):
+:mod:`pointstyle.data.calibration`. Every name is importable from
 here (``pointstyle.metrics.palette_distance``) as well as from its module.
 """
 
@@ -31,10 +32,11 @@ from __future__ import annotations
 from .colour import (evaluate, lab, local_statistics, neighbour_difference, palette_distance, pattern_distance,
                      texture_distance, variogram)
 from .content import content_preservation
-from .seams import cut_ratio, seam_ratio
+from .seams import cut_ratio, equirect_cut_sides, equirect_seam_bands, seam_ratio
 from .structure import structure_distance
 from .views import view_losses
 
 __all__ = ["lab", "palette_distance", "variogram", "pattern_distance", "local_statistics",
            "texture_distance", "structure_distance", "neighbour_difference", "seam_ratio", "cut_ratio",
+           "equirect_cut_sides", "equirect_seam_bands",
            "content_preservation", "view_losses", "evaluate"]

@@ -263,7 +263,7 @@ def variogram(
 
 def _cloud_variogram(cloud: PointCloud, lags: np.ndarray, unit: Optional[float], name: str,
                      anchors: int, seed: int) -> tuple[np.ndarray, float]:
-    from ..geometry import point_spacing
+    from ..ops.geometry import point_spacing
 
     if unit is None:
         unit = point_spacing(cloud.xyz)
@@ -300,7 +300,7 @@ def pattern_distance(
         style: the style cloud (an image read as a flat cloud, a scan...).
         lags: ``(L,)`` positive lags in units.
         result_unit: length of one unit on ``result`` (default: its
-            :func:`~pointstyle.geometry.point_spacing`).
+            :func:`~pointstyle.ops.geometry.point_spacing`).
         style_unit: length of one unit on ``style`` (default: its point spacing).
         anchors: anchor points per variogram (see :func:`variogram`).
         seed: fixes the anchors.
@@ -411,7 +411,7 @@ def texture_distance(
     result = chk.cloud("result", result)
     style = chk.cloud("style", style)
     lag = chk.lags(lags)
-    from ..geometry import point_spacing
+    from ..ops.geometry import point_spacing
 
     ru = chk.positive("result_unit", point_spacing(result.xyz) if result_unit is None else result_unit)
     su = chk.positive("style_unit", point_spacing(style.xyz) if style_unit is None else style_unit)

@@ -53,7 +53,7 @@ def content_preservation(content: PointCloud, result: PointCloud, *, k: int = 16
     d_cr, _ = cKDTree(xr).query(xc)
     consistency = float("nan")
     if normals:
-        from ..geometry import estimate_normals
+        from ..ops.geometry import estimate_normals
 
         n_r = estimate_normals(xr, k=min(k, len(xr) - 1))
         n_c = chk.to_numpy("content.normals", content.normals)

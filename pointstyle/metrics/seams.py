@@ -3,7 +3,9 @@
 :func:`cut_ratio` compares neighbours across a suspected cut with neighbours
 across control lines drawn the same way; :func:`seam_ratio` compares the
 neighbour colour difference in a band (e.g. round an unwrap's poles) with that
-elsewhere. Both are about 1 where nothing is cut. Network-free (numpy / scipy).
+elsewhere. Both are about 1 where nothing is cut. :func:`equirect_cut_sides` and
+:func:`equirect_seam_bands` say where the equirectangular unwrap (Visser's
+baseline) cuts and squashes a surface. Network-free (numpy / scipy).
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from . import _checks as chk
 from ._checks import ArrayLike
 from .colour import neighbour_difference
 
-__all__ = ["seam_ratio", "cut_ratio"]
+__all__ = ["seam_ratio", "cut_ratio", "equirect_cut_sides", "equirect_seam_bands"]
 
 
 def seam_ratio(cloud: PointCloud, band: ArrayLike, *, k: int = 8) -> float:
@@ -74,7 +76,7 @@ def cut_ratio(cloud: PointCloud, side: ArrayLike, control: Union[ArrayLike, Sequ
         cloud: the coloured cloud.
         side: ``(N,)`` integers, ``0`` or ``1`` for the two sides of the suspected
             cut near it and ``-1`` elsewhere (e.g.
-            :func:`pointstyle.baselines.unwrap.equirect_cut_sides` at ``phi = pi``).
+            :func:`equirect_cut_sides` at ``phi = pi``).
         control: the same for a line where nothing is cut (e.g. ``phi = 0``), or
             a sequence of such label arrays (e.g. seven other meridians).
         k: neighbours per point.
@@ -105,3 +107,53 @@ def cut_ratio(cloud: PointCloud, side: ArrayLike, control: Union[ArrayLike, Sequ
     refs = [r for r in refs if math.isfinite(r)]
     ref = float(np.mean(refs)) if refs else float("nan")
     return float(cut / ref) if ref > 0 else float("nan")
+
+
+# ----------------------------------------------------------------------------- where an equirectangular unwrap cuts
+def equirect_cut_sides(xyz: ArrayLike, width: float, phi: float = math.pi) -> np.ndarray:
+    """Which side of the meridian ``phi`` (about the centroid) each point near it lies on.
+
+    For :func:`cut_ratio`: ``phi = pi`` is the equirectangular
+    unwrap's cut (the image's left and right borders); any other meridian, such
+    as ``phi = 0``, is a control where the image is continuous.
+
+    Args:
+        xyz: ``(P, 3)`` positions.
+        width: how far from the meridian's half-plane a point may lie (e.g. three spacings).
+        phi: the meridian's longitude in radians.
+
+    Returns:
+        ``(P,)`` int64: 0 or 1 for the two sides (longitude below / above ``phi``,
+        modulo ``2 pi``) within ``width`` of the half-plane, -1 elsewhere.
+    """
+    p = chk.points("xyz", xyz)
+    width = chk.positive("width", width)
+    c = p - p.mean(axis=0)
+    u = np.array([math.cos(phi), math.sin(phi)])  # along the half-plane
+    w = np.array([-math.sin(phi), math.cos(phi)])  # across it, towards growing longitude
+    along = c[:, :2] @ u
+    across = c[:, :2] @ w
+    out = np.where(across >= 0, 1, 0).astype(np.int64)
+    out[(along <= 0) | (np.abs(across) >= width)] = -1
+    return out
+
+
+def equirect_seam_bands(xyz: ArrayLike, width: float) -> tuple[np.ndarray, np.ndarray]:
+    """The points an equirectangular unwrap (:func:`pointstyle.baselines.unwrap.equirect_project`) cuts or squashes.
+
+    Args:
+        xyz: ``(P, 3)`` positions.
+        width: half-width of each band, in the units of ``xyz`` (e.g. two point spacings).
+
+    Returns:
+        ``(seam, poles)``: boolean ``(P,)`` masks of the points within ``width`` of
+        the cut half-plane (``phi = +-pi``: ``x < 0``, ``|y| < width`` about the
+        centroid), and of the points within ``width`` of the polar axis (the
+        ``z`` line through the centroid, where one pixel row holds a whole ring).
+    """
+    p = chk.points("xyz", xyz)
+    width = chk.positive("width", width)
+    c = p - p.mean(axis=0)
+    seam = (c[:, 0] < 0) & (np.abs(c[:, 1]) < width)
+    poles = np.hypot(c[:, 0], c[:, 1]) < width
+    return seam, poles

@@ -265,7 +265,7 @@ def patch_sets(
     (:func:`patch_distance`), as :func:`~pointstyle.metrics.evaluate` does with
     the style's.
     """
-    from ..geometry import point_spacing
+    from ..ops.geometry import point_spacing
 
     cloud = chk.cloud(name, cloud)
     grid = chk.count("grid", grid, 2)

@@ -49,10 +49,10 @@ def view_losses(
     Returns:
         ``{"vgg_style": float, "vgg_style_content": float, "vgg_style_ratio": float, "vgg_content": float}``.
     """
-    from ..baselines.unwrap import flat_cloud_to_image
-    from ..baselines.vgg import CONTENT_LAYER, STYLE_LAYERS, vgg_features
+    from ..grid import fill_empty, flat_cloud_to_image, is_flat
     from ..losses import gram_matrix
-    from ..render import DEFAULT_VIEWS, is_flat, render
+    from ..ops.vgg import CONTENT_LAYER, STYLE_LAYERS, vgg_features
+    from ..render import DEFAULT_VIEWS, render
 
     content = chk.cloud("content", content)
     result = chk.cloud("result", result)
@@ -63,8 +63,6 @@ def view_losses(
         """Renders cropped to the objects (one box for all, so they stay the same size), background
         pixels given the nearest surface colour (so the Gram statistics are the surface's, not the
         white background's)."""
-        from ..baselines.vgg import fill_empty
-
         masks = [~np.all(img >= 1.0 - 1e-6, axis=2) for img in imgs]
         union = np.logical_or.reduce(masks)
         if not union.any():

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
-from pointstyle.bench import pairs
+from pointstyle.data.pairs import pairs
 from pointstyle.io import load
 
 

@@ -16,7 +16,7 @@ import tempfile
 from pathlib import Path
 from typing import Any, Callable, Iterator, Optional, Sequence, Union
 
-from .errors import OutputError, OutputExistsError, OutputFolderNotFoundError, OutputFormatError
+from ..errors import OutputError, OutputExistsError, OutputFolderNotFoundError, OutputFormatError
 
 __all__ = ["check_output", "check_outputs", "check_folder", "atomic_write", "write_json", "write_text",
            "write_with"]

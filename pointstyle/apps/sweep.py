@@ -1,7 +1,7 @@
 """Sweeps: a grid of runs described in a TOML file, resumable, on a local process pool or a Ray cluster.
 
     pointstyle sweep examples/sweeps/smoke.toml --out DIR [--workers N] [--ray ADDRESS|local]
-    pointstyle.sweep.run_sweep("smoke.toml", "DIR", workers=2)
+    pointstyle.apps.sweep.run_sweep("smoke.toml", "DIR", workers=2)
 
 The TOML file (every table but ``[grid]`` optional)::
 
@@ -15,7 +15,7 @@ The TOML file (every table but ``[grid]`` optional)::
     render_size = 160              # pixels per view of each run's render
 
     [fixed]                        # settings of every run
-    pair = "blob-stripes"          # a pointstyle.bench.pairs name, or {name=, content=PATH, style=PATH}
+    pair = "blob-stripes"          # a pointstyle.data.pairs name, or {name=, content=PATH, style=PATH}
     points = 1500
     steps = 20
 
@@ -85,7 +85,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Optional, Sequence, Union
 
-from .errors import ConfigError, MissingDependencyError
+from ..errors import ConfigError, MissingDependencyError
 
 __all__ = ["load_config", "plan", "run_sweep", "execute_run", "report", "SweepConfig", "Run", "TIMING_COLUMNS",
            "RUN_KEYS", "SWEEP_KEYS"]
@@ -131,8 +131,8 @@ def _method_keys(method: str) -> Optional[set[str]]:
     """The settings a method takes (``None``: pointstyle's StyleConfig fields)."""
     import dataclasses
 
-    from . import methods
-    from .config import StyleConfig
+    from .. import methods
+    from ..config import StyleConfig
 
     m = methods.get(method)
     if m.settings is None:
@@ -161,7 +161,7 @@ def load_config(config: Union[PathLike, Mapping[str, Any]]) -> SweepConfig:
     """
     import tomllib
 
-    from .errors import InputFileNotFoundError
+    from ..errors import InputFileNotFoundError
 
     if isinstance(config, Mapping):
         raw = dict(config)
@@ -253,11 +253,11 @@ def load_config(config: Union[PathLike, Mapping[str, Any]]) -> SweepConfig:
 
 def _pair_spec(pair: Any, base: Path, where: str = "sweep config") -> dict[str, Any]:
     """``{"name": ...}`` for a bench pair, ``{"name", "content", "style"}`` (absolute paths) for files."""
-    from .bench import PAIR_NAMES
+    from ..data.pairs import PAIR_NAMES
 
     if isinstance(pair, str):
         if pair not in PAIR_NAMES:
-            raise ConfigError(f"{where}: pair {pair!r} is not a pointstyle.bench pair ({', '.join(PAIR_NAMES)}); "
+            raise ConfigError(f"{where}: pair {pair!r} is not a pointstyle.data.pairs name ({', '.join(PAIR_NAMES)}); "
                               "give files as {name = ..., content = PATH, style = PATH}")
         return {"name": pair}
     if isinstance(pair, dict):
@@ -327,7 +327,7 @@ def _canonical(obj: Any) -> str:
 
 def plan(cfg: SweepConfig) -> list[Run]:
     """Every run of the sweep, in grid order (duplicates, e.g. from overlapping [[grid]] tables, once)."""
-    from .config import StyleConfig
+    from ..config import StyleConfig
 
     runs: list[Run] = []
     seen: set[str] = set()
@@ -396,17 +396,6 @@ def _reset_peak_memory() -> bool:
         return False
 
 
-def _load_pair(pair: dict[str, Any], points: int, seed: int):
-    if "content" in pair:
-        from .io import load
-
-        return load(pair["content"], points, seed=seed), load(pair["style"])
-    from .bench import pairs
-
-    (_, content, style), = pairs([pair["name"]], points, seed=seed)
-    return content, style
-
-
 def _png_bytes(image) -> bytes:
     from PIL import Image
 
@@ -427,7 +416,7 @@ def execute_run(task: dict[str, Any]) -> dict[str, Any]:
     import numpy as np
     import torch
 
-    from ._version import __version__
+    from .._version import __version__
 
     s = dict(task["settings"])
     threads = int(s.pop("threads", 1))
@@ -469,18 +458,19 @@ def _peak() -> float:
 def _execute(task: dict, s: dict, record: dict, t0: float, scoped: bool) -> dict[str, Any]:
     import numpy as np
 
-    from . import metrics
+    from .. import metrics
+    from ..data.pairs import load_pair
     from .bench import classify
-    from .config import StyleConfig
-    from .io import save
-    from .render import render_views
-    from .stylize import evaluate_result, stylize
+    from ..config import StyleConfig
+    from ..io import save
+    from ..render import render_views
+    from ..stylize import evaluate_result, stylize
 
     method = s.pop("method")
     pair = s.pop("pair")
     points = s.pop("points")
     seed = int(s.get("seed", 0))
-    content, style = _load_pair(pair, points, seed)
+    content, style = load_pair(pair, points, seed)
     if method == "pointstyle":
         result = stylize(content, style, StyleConfig(**s, progress=False))
     else:
@@ -515,7 +505,7 @@ def _execute(task: dict, s: dict, record: dict, t0: float, scoped: bool) -> dict
 
 
 def _method_settings(method: str) -> tuple[str, ...]:
-    from . import methods
+    from .. import methods
 
     return methods.get(method).settings or ()
 
@@ -638,7 +628,7 @@ def _local_results(tasks: list[dict]):
 # ----------------------------------------------------------------------------- the sweep
 def _commit(out: Path, res: dict[str, Any]) -> None:
     """Write one run's files, the JSON last; on any failure (Ctrl-C included) remove what was written."""
-    from .files import atomic_write, write_json
+    from ..ops.files import atomic_write, write_json
 
     rec = res["record"]
     runs = out / "runs"
@@ -706,7 +696,7 @@ def run_sweep(config: Union[PathLike, Mapping[str, Any]], out_dir: PathLike, *, 
         MissingDependencyError: ``ray`` given but Ray is not installed.
         OutputError: ``out_dir`` cannot be made or written.
     """
-    from .files import check_folder
+    from ..ops.files import check_folder
 
     cfg = load_config(config)
     if threads is not None:
@@ -774,7 +764,7 @@ def run_sweep(config: Union[PathLike, Mapping[str, Any]], out_dir: PathLike, *, 
 
 def _write_meta(out: Path, cfg: SweepConfig, runs: list[Run]) -> None:
     from .bench import machine_info
-    from .files import write_json
+    from ..ops.files import write_json
 
     write_json({"name": cfg.name, "description": cfg.description, "config": cfg.raw, "threads": cfg.threads,
                 "machine": machine_info(),
@@ -791,7 +781,7 @@ def _cell(v: Any) -> Any:
 
 def report(out: PathLike, cfg: SweepConfig, runs: Sequence[Run]) -> dict[str, Optional[Path]]:
     """Rewrite ``runs.csv``, ``sheet.png`` and ``heatmap.png`` from the records of ``runs`` found in ``out``."""
-    from .files import atomic_write
+    from ..ops.files import atomic_write
 
     out = Path(out)
     recs = [(r, _read_record(out, r.key)) for r in runs]
@@ -875,7 +865,7 @@ def contact_sheet(out: Path, layout: list[dict], recs: dict[str, dict], cfg: Swe
     import numpy as np
     from PIL import Image, ImageDraw
 
-    from .render import save_png
+    from ..render import save_png
 
     cs = cfg.render_size
     pad_left, head, cap = 120, 22, 16
@@ -943,7 +933,7 @@ def heatmap(layout: list[dict], recs: dict[str, dict], cfg: SweepConfig, path: P
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from .files import atomic_write
+    from ..ops.files import atomic_write
 
     n = len(layout)
     ncols = min(n, 4)

@@ -14,7 +14,7 @@ import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
-from .errors import ConfigError
+from ..errors import ConfigError
 
 __all__ = [
     "estimate_normals",
@@ -376,7 +376,7 @@ def parse_direction(direction: Any, normals: Union[np.ndarray, torch.Tensor, Non
     """The global direction a frame field follows, as a unit 3-vector.
 
     Args:
-        direction: ``None`` (:func:`pointstyle.geometry.default_up` of ``normals``:
+        direction: ``None`` (:func:`pointstyle.ops.geometry.default_up` of ``normals``:
             +z, or +y for an image facing +-z), an axis name ``"x"``, ``"y"``,
             ``"z"`` (optionally signed: ``"-x"``, ``"+z"``), or a finite nonzero
             3-vector.

@@ -15,7 +15,7 @@ extension (``--output`` .ply / .pcd for a cloud; for a mesh content .ply / .obj 
 samples; ``--render`` and ``render --output`` .png,
 ``--json`` .json), its folder exists and is writable, and an existing file is
 kept unless ``--force`` (a folder is never replaced). Outputs are written
-atomically (:mod:`pointstyle.files`), so a failed run leaves nothing
+atomically (:mod:`pointstyle.ops.files`), so a failed run leaves nothing
 half-written behind.
 
 Exit status and what is printed:
@@ -67,14 +67,14 @@ def _fail(msg: str) -> int:
 
 
 def _check(path: Optional[Path], what: str, force: bool, exts: Optional[Sequence[str]] = None) -> None:
-    from .files import check_output
+    from ..ops.files import check_output
 
     if path is not None:
         check_output(path, force=force, exts=exts, what=what)
 
 
 def _check_distinct(named: Sequence[tuple[str, Optional[Path]]]) -> None:
-    from .errors import ConfigError
+    from ..errors import ConfigError
 
     seen: dict[str, str] = {}
     for what, p in named:
@@ -87,14 +87,14 @@ def _check_distinct(named: Sequence[tuple[str, Optional[Path]]]) -> None:
 
 
 def _write_json(data: dict, path: Path, force: bool = True, what: str = "output") -> None:
-    from .files import write_json
+    from ..ops.files import write_json
 
     write_json(data, path, force=force, what=what)
 
 
 def _config_from_args(args: argparse.Namespace):
-    from .config import StyleConfig
-    from .errors import ConfigError
+    from ..config import StyleConfig
+    from ..errors import ConfigError
 
     kw = {"steps": args.steps, "seed": args.seed, "offsets": args.offsets, "progress": not args.quiet}
     if getattr(args, "texture", False):
@@ -141,9 +141,9 @@ def _config_from_args(args: argparse.Namespace):
 
 def _run_transfer(content, style, cfg, output: Path, render_path: Optional[Path], force: bool,
                   method: str = "pointstyle", make_folder: Optional[Path] = None) -> dict:
-    from .io import save
-    from .stylize import stylize
-    from .render import save_png, sheet
+    from ..io import save
+    from ..stylize import stylize
+    from ..render import save_png, sheet
 
     if method == "pointstyle":
         result = stylize(content, style, cfg)
@@ -151,7 +151,7 @@ def _run_transfer(content, style, cfg, output: Path, render_path: Optional[Path]
         result = stylize(content, style, method=method, steps=cfg.steps, seed=cfg.seed, progress=cfg.progress,
                          mesh_samples=cfg.mesh_samples, mesh_colours=cfg.mesh_colours)
     if result.mesh is not None and not hasattr(content, "xyz"):  # the sheet shows a mesh content sampled
-        from .io import as_cloud
+        from ..io import as_cloud
 
         content = as_cloud(content, "content", len(result.cloud), seed=getattr(cfg, "seed", 0))
     summary = result.summary()
@@ -176,18 +176,18 @@ def _run_transfer(content, style, cfg, output: Path, render_path: Optional[Path]
 
 
 def _cmd_transfer(args: argparse.Namespace) -> int:
-    from .io import load
+    from ..io import load
 
-    from . import methods
+    from .. import methods
 
-    from .errors import ConfigError
+    from ..errors import ConfigError
 
     if args.method not in methods.available():
         raise ConfigError(f"--method must be one of {', '.join(methods.available())}, got {args.method!r}")
     output = Path(args.output)
     render_path = Path(args.render) if args.render else None
-    from .errors import OutputFormatError
-    from .io import is_mesh_input
+    from ..errors import OutputFormatError
+    from ..io import is_mesh_input
 
     _check(output, "--output", args.force, TRANSFER_OUT_EXTS)
     _check(output.with_suffix(".json"), "--output's summary", args.force, JSON_EXTS)
@@ -221,10 +221,10 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     from importlib import resources
 
-    from .io import load
+    from ..io import load
 
-    from .errors import OutputError
-    from .files import check_folder
+    from ..errors import OutputError
+    from ..ops.files import check_folder
 
     out = Path(args.out)
     data = resources.files("pointstyle") / "data"
@@ -248,10 +248,10 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
-    from .io import load
-    from .render import render_views, save_png
+    from ..io import load
+    from ..render import render_views, save_png
 
-    from .errors import ConfigError
+    from ..errors import ConfigError
 
     output = Path(args.output)
     _check(output, "--output", args.force, PNG_EXTS)
@@ -269,7 +269,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     from .bench import run_suite
 
-    from .files import check_folder
+    from ..ops.files import check_folder
 
     out = Path(args.out)
     check_folder(out, what=f"--out {out}:", create=True)
@@ -294,7 +294,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _int_list(text: Optional[str], what: str, length: Optional[int] = None) -> Optional[tuple[int, ...]]:
-    from .errors import ConfigError
+    from ..errors import ConfigError
 
     if text is None:
         return None
@@ -308,7 +308,7 @@ def _int_list(text: Optional[str], what: str, length: Optional[int] = None) -> O
 
 
 def _cmd_networks_train(args: argparse.Namespace) -> int:
-    from .networks.train import train
+    from ..networks.train import train
 
     arch = {}
     channels = _int_list(args.channels, "--channels")
@@ -323,7 +323,7 @@ def _cmd_networks_train(args: argparse.Namespace) -> int:
         if v is not None:
             kw[name] = v
     if args.out is not None:
-        from .files import check_folder
+        from ..ops.files import check_folder
 
         check_folder(Path(args.out), what=f"--out {args.out}:", create=True)
     result = train(args.name, minutes=args.minutes, seed=args.seed, out_dir=args.out, progress=not args.quiet,
@@ -338,13 +338,13 @@ def _cmd_networks_train(args: argparse.Namespace) -> int:
 def _cmd_networks_eval(args: argparse.Namespace) -> int:
     import importlib.util
 
-    from .errors import MissingDependencyError
+    from ..errors import MissingDependencyError
 
     out = Path(args.json) if args.json else None
     _check(out, "--json", args.force, JSON_EXTS)  # before the evaluation, not after it
     if importlib.util.find_spec("sklearn") is None:
         raise MissingDependencyError("pointstyle networks eval needs scikit-learn: pip install scikit-learn")
-    from .networks.evaluate import EVAL_SEED, evaluate
+    from ..networks.evaluate import EVAL_SEED, evaluate
 
     kw = {}
     points = _int_list(args.points, "--points", 2)
@@ -373,7 +373,7 @@ def _cmd_networks_eval(args: argparse.Namespace) -> int:
 
 
 def _add_style_options(p: argparse.ArgumentParser, steps_default: int) -> None:
-    from .config import StyleConfig  # the defaults the help names
+    from ..config import StyleConfig  # the defaults the help names
 
     def _csv(values) -> str:
         return ",".join(str(v) for v in values)
@@ -383,8 +383,8 @@ def _add_style_options(p: argparse.ArgumentParser, steps_default: int) -> None:
     p.add_argument("--style-scale", type=float, default=None,
                    help="size of the style pattern on the surface (style diagonal / content diagonal)")
     p.add_argument("--offsets", action="store_true", help="also optimise per-point offsets")
-    from . import methods, networks
-    from .config import LOSSES
+    from .. import methods, networks
+    from ..config import LOSSES
 
     p.add_argument("--method", default="pointstyle", metavar="NAME",
                    help="a registered method (pointstyle.methods): " + methods.describe())
@@ -424,7 +424,7 @@ def _add_style_options(p: argparse.ArgumentParser, steps_default: int) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from ._version import __version__
+    from .._version import __version__
 
     parser = argparse.ArgumentParser(prog="pointstyle", description="Point-native neural style transfer.")
     parser.add_argument("--version", action="version", version=f"pointstyle {__version__}")
@@ -514,7 +514,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Run the command line; returns the exit status (see the module docstring)."""
-    from .errors import PointstyleError
+    from ..errors import PointstyleError
 
     parser = build_parser()
     args = parser.parse_args(argv)

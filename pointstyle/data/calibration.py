@@ -220,7 +220,7 @@ def lay(shape: Shape, style: Style, *, style_scale: float = 2.5, spacing: Option
         rotate: lay the image at 90 degrees (its x along the shape's second angle).
         stretch: the pattern ``stretch`` times larger (2: twice the period).
     """
-    from ..geometry import point_spacing
+    from ..ops.geometry import point_spacing
 
     pitch = _pixel_pitch(style, style_scale) * stretch
     h = point_spacing(shape.cloud.xyz) if spacing is None else spacing
@@ -245,7 +245,7 @@ def blotchy(xyz: np.ndarray, ideal_rgb: np.ndarray, clusters: int, wavelength: f
     """The ideal's colours rearranged into blobs of about ``wavelength / 2`` (same multiset of colours)."""
     from scipy.cluster.vq import kmeans2
 
-    from .colour import lab
+    from ..metrics.colour import lab
 
     rng = np.random.default_rng(seed)
     c = lab(ideal_rgb)
@@ -267,9 +267,9 @@ def corpus(shape: Shape, style: Style, *, style_scale: float = 2.5, seed: int = 
     Returns:
         ``{"content": the shape with smooth colours, kind: result cloud, ...}``.
     """
-    from ..baselines import reinhard
-    from ..bench import smooth_colours
-    from ..io import image_to_cloud
+    from .. import methods
+    from ..grid import image_to_cloud
+    from .pairs import smooth_colours
 
     cloud = shape.cloud
     xyz = cloud.xyz.numpy()
@@ -288,7 +288,7 @@ def corpus(shape: Shape, style: Style, *, style_scale: float = 2.5, seed: int = 
     out = {"content": content}
     for kind in RESULT_KINDS:
         if kind == "palette-only":
-            out[kind] = reinhard(content, image_to_cloud(style.image).to(torch.float64))
+            out[kind] = methods.get("reinhard").run(content, image_to_cloud(style.image).to(torch.float64)).cloud
         else:
             out[kind] = cloud.with_rgb(torch.as_tensor(make[kind](), dtype=torch.float64))
     return out

@@ -45,10 +45,10 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from . import methods
-from .errors import NonFiniteError
+from .. import methods
+from ..errors import NonFiniteError
 
-__all__ = ["METHODS", "SUITES", "Suite", "pairs", "smooth_colours", "classify", "run_suite", "pareto_front",
+__all__ = ["METHODS", "SUITES", "Suite", "classify", "run_suite", "pareto_front",
            "machine_info", "peak_rss_gib"]
 
 NOISE_SPHERE_BOUND = 0.05
@@ -141,97 +141,6 @@ SUITES: dict[str, Suite] = {
 }
 
 
-# ---------------------------------------------------------------------------- data
-def smooth_colours(cloud):
-    """The cloud with a smooth colour ramp over its bounding box (a content without texture)."""
-    import torch
-
-    xyz = cloud.xyz.double()
-    t = (xyz - xyz.min(0).values) / (xyz.max(0).values - xyz.min(0).values).clamp_min(1e-12)
-    rgb = torch.stack([0.35 + 0.45 * t[:, 0], 0.55 + 0.3 * t[:, 2], 0.8 - 0.4 * t[:, 1]], 1)
-    return cloud.with_rgb(rgb.to(cloud.xyz.dtype))
-
-
-def _pyvista_mesh(name: str):
-    """A mesh shipped in pyvista's wheel, read with trimesh (pyvista itself is not imported)."""
-    import importlib.util
-
-    import trimesh
-
-    spec = importlib.util.find_spec("pyvista")
-    if spec is None or spec.origin is None:
-        raise ValueError(f"pair needs pyvista's example mesh {name!r}: pip install pyvista "
-                         "(or pip install 'pointstyle[bench]')")
-    return trimesh.load(os.path.join(os.path.dirname(spec.origin), "examples", name), force="mesh")
-
-
-PAIR_NAMES = ("blob-stripes", "blob-coffee", "torus-ihc", "ant-chelsea", "torus-cells", "capsule-bricks")
-
-
-def cells_cloud(points: int = 20000, seed: int = 0):
-    """A coloured *cloud* as a style: a sphere sampled at ``points`` points, painted with
-    Voronoi cells (three colours, dark borders) by :func:`pointstyle.networks.data.voronoi`."""
-    import trimesh
-
-    from .cloud import PointCloud
-    from .networks import data
-
-    cloud = PointCloud.from_trimesh(trimesh.creation.icosphere(subdivisions=4), points, seed=seed)
-    xyz = cloud.xyz.double().numpy()
-    rng = np.random.default_rng(seed)
-    seeds = xyz[rng.choice(len(xyz), 160, replace=False)]
-    palette = np.array([[0.85, 0.25, 0.2], [0.95, 0.8, 0.3], [0.2, 0.45, 0.75]])
-    rgb = data.voronoi(xyz, seeds, palette[rng.integers(0, 3, len(seeds))], border=0.015,
-                       border_colour=(0.08, 0.06, 0.05))
-    import torch
-
-    return cloud.with_rgb(torch.as_tensor(rgb, dtype=cloud.xyz.dtype))
-
-
-def pairs(names: Sequence[str] = PAIR_NAMES, points: int = 8000, seed: int = 0) -> list[tuple[str, Any, Any]]:
-    """``(name, content, style)`` of benchmark pairs: smooth-coloured shapes, textured styles.
-
-    - ``blob-stripes``: the demo blob and the demo stripes image (both shipped with pointstyle);
-    - ``blob-coffee``: the demo blob and ``skimage.data.coffee()``, a photograph;
-    - ``torus-ihc``: a trimesh torus with a colour ramp and ``skimage.data.immunohistochemistry()``;
-    - ``ant-chelsea``: pyvista's ``ant.ply`` (a real mesh, 912 faces) with a colour ramp
-      and ``skimage.data.chelsea()`` (needs ``pip install pyvista``);
-    - ``torus-cells``: the ramped torus and a coloured *cloud* as the style (:func:`cells_cloud`);
-    - ``capsule-bricks``: a trimesh capsule with a colour ramp and a regular brick wall
-      (:func:`pointstyle.data.make_demo.bricks_image`): courses and mortar lines to keep.
-
-    Args:
-        names: which pairs.
-        points: content points (sampled on the surface).
-        seed: seed of the content's surface sample.
-    """
-    import skimage.data
-    import trimesh
-
-    from .cloud import PointCloud
-    from .data.make_demo import bricks_image, demo_content, demo_style
-    from .io import image_to_cloud
-
-    makers: dict[str, Callable[[], tuple[Any, Any]]] = {
-        "blob-stripes": lambda: (demo_content(points, seed=seed), image_to_cloud(demo_style())),
-        "blob-coffee": lambda: (demo_content(points, seed=seed), image_to_cloud(skimage.data.coffee())),
-        "torus-ihc": lambda: (smooth_colours(PointCloud.from_trimesh(trimesh.creation.torus(1.0, 0.45), points,
-                                                                      seed=seed)),
-                              image_to_cloud(skimage.data.immunohistochemistry())),
-        "ant-chelsea": lambda: (smooth_colours(PointCloud.from_trimesh(_pyvista_mesh("ant.ply"), points, seed=seed)),
-                                image_to_cloud(skimage.data.chelsea())),
-        "torus-cells": lambda: (smooth_colours(PointCloud.from_trimesh(trimesh.creation.torus(1.0, 0.45), points,
-                                                                        seed=seed)), cells_cloud()),
-        "capsule-bricks": lambda: (smooth_colours(PointCloud.from_trimesh(trimesh.creation.capsule(1.5, 0.5), points,
-                                                                           seed=seed)),
-                                   image_to_cloud(bricks_image())),
-    }
-    unknown = [n for n in names if n not in makers]
-    if unknown:
-        raise ValueError(f"unknown pair(s) {unknown}; choose from {list(makers)}")
-    return [(n, *makers[n]()) for n in names]
-
-
 # ---------------------------------------------------------------------------- one run
 def classify(content, result, history: Sequence[float] = ()) -> str:
     """``"ok"`` or the way a run failed: ``"nan"``, ``"diverged"``, ``"noise-sphere"``, ``"collapsed"``.
@@ -243,7 +152,7 @@ def classify(content, result, history: Sequence[float] = ()) -> str:
     """
     import torch
 
-    from .metrics import content_preservation, lab
+    from ..metrics import content_preservation, lab
 
     if not (torch.isfinite(result.xyz).all() and torch.isfinite(result.rgb).all()):
         return "nan"
@@ -259,19 +168,19 @@ def classify(content, result, history: Sequence[float] = ()) -> str:
 
 def _score(content, style, result, *, seams: bool = True, views: bool = False) -> dict[str, Any]:
     """All network-free figures of one result (and, with ``views``, the VGG19 view-based ones)."""
-    from . import geometry, metrics
-    from .baselines.unwrap import equirect_cut_sides, equirect_seam_bands
-    from .cloud import PointCloud
-    from .stylize import evaluate_result
+    from .. import metrics
+    from ..ops import geometry
+    from ..cloud import PointCloud
+    from ..stylize import evaluate_result
 
     m = evaluate_result(content, style, result.cloud)
     out = {k: m[k] for k in ("palette_ratio", "pattern", "texture", "texture_ratio")}
     out.update(metrics.content_preservation(content, result.cloud))
     if seams:
         width = 2.0 * geometry.point_spacing(content.xyz.double())
-        _, poles = equirect_seam_bands(content.xyz, width)
-        cut = equirect_cut_sides(content.xyz, 1.5 * width, np.pi)
-        control = [equirect_cut_sides(content.xyz, 1.5 * width, a * np.pi / 4) for a in (-3, -2, -1, 0, 1, 2, 3)]
+        _, poles = metrics.equirect_seam_bands(content.xyz, width)
+        cut = metrics.equirect_cut_sides(content.xyz, 1.5 * width, np.pi)
+        control = [metrics.equirect_cut_sides(content.xyz, 1.5 * width, a * np.pi / 4) for a in (-3, -2, -1, 0, 1, 2, 3)]
         on_content = PointCloud(content.xyz, content.normals, result.cloud.rgb)
         out["seam_ratio"] = metrics.cut_ratio(on_content, cut, control)
         out["pole_ratio"] = metrics.seam_ratio(on_content, poles)
@@ -292,7 +201,8 @@ def run_spec(spec: dict[str, Any], *, score: bool = True) -> dict[str, Any]:
 
     Exceptions are caught and recorded as ``status = "error"`` with the message.
     """
-    from .stylize import stylize
+    from ..data.pairs import pairs
+    from ..stylize import stylize
 
     (name, content, style), = pairs([spec["pair"]], spec["points"], seed=spec["seed"])
     kw = dict(METHODS[spec["method"]])
@@ -335,7 +245,7 @@ def _key(spec: dict[str, Any]) -> str:
 
 
 def _write_json(path: Path, data: Any) -> None:
-    from .files import write_json
+    from ..ops.files import write_json
 
     path.parent.mkdir(parents=True, exist_ok=True)
     write_json(data, path, force=True)  # atomic: a killed suite leaves no half-written record
@@ -349,7 +259,7 @@ def _jsonable(v: Any) -> Any:
 
 def _run_in_subprocess(spec: dict[str, Any], timeout_s: float) -> dict[str, Any]:
     """One run in a fresh Python process: its own peak memory, killed at ``timeout_s``."""
-    cmd = [sys.executable, "-m", "pointstyle.bench", "--worker", json.dumps(spec)]
+    cmd = [sys.executable, "-m", "pointstyle.apps.bench", "--worker", json.dumps(spec)]
     t0 = time.perf_counter()
     try:
         out = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s)
@@ -464,7 +374,7 @@ def _mean(vals: list[float]) -> float:
 
 def report(out: Path, name: str, suite: Suite) -> dict[str, Any]:
     """Rewrite ``runs.csv``, the charts and ``summary.json`` from the run files in ``out``."""
-    from .files import atomic_write
+    from ..ops.files import atomic_write
 
     runs = _load_runs(out)
     with atomic_write(out / "runs.csv", force=True) as tmp, open(tmp, "w", newline="") as f:
@@ -620,7 +530,7 @@ def plot_stability(stability: list[dict[str, Any]], values: dict[str, list], pat
 
 
 def _save(fig, path: Path) -> None:
-    from .files import atomic_write
+    from ..ops.files import atomic_write
 
     try:
         with atomic_write(path, force=True) as tmp:
@@ -641,7 +551,7 @@ def machine_info() -> dict[str, Any]:
 
     import torch
 
-    from ._version import __version__
+    from .._version import __version__
 
     cpu = platform.processor() or ""
     try:
