@@ -60,6 +60,20 @@ def case_local():
     return ps.stylize(content, style, network="local", steps=12, progress=False)
 
 
+def case_local_terms():
+    """Content (mse) and colour-smoothness terms, Gram + sliced Wasserstein at every tap."""
+    content, style = _demo()
+    return ps.stylize(content, style, network="local", style_loss="gram+swd", content_weight=1.0,
+                      smooth_weight=0.5, steps=10, progress=False)
+
+
+def case_adam_sets():
+    """Adam, Chamfer style loss, a Hausdorff content term."""
+    content, style = _demo(700)
+    return ps.stylize(content, style, network="local", optimizer="adam", style_loss="chamfer",
+                      content_loss="hausdorff", content_weight=0.5, steps=10, progress=False)
+
+
 def case_patch_offsets():
     content, style = _demo(900)
     return ps.stylize(content, style, network="patch", offsets=True, steps=8, progress=False)
@@ -94,8 +108,8 @@ def case_unwrap_equirect():
 
 
 def case_sweep():
-    try:
-        from pointstyle.apps.sweep import run_sweep
+    try:  # where it was before the layers of issue 22
+        from pointstyle.sweep import run_sweep
     except ImportError:
         from pointstyle.apps.sweep import run_sweep
     cfg = {"sweep": {"name": "hash", "rows": "style_loss", "threads": 1, "render_size": 32, "score": False},

@@ -421,6 +421,8 @@ class StyleResult:
             optimisation ran on. ``None`` for a cloud content.
         vertex_offsets: ``(V, 3)`` displacement of a mesh content's vertices (its coordinates) when
             ``offsets=True``, after the flip / self-intersection back-off; else ``None``.
+        extras: what a method hands back beside the result that is not recorded
+            (:meth:`summary` leaves it out): the unwrap baselines' images and pixel coordinates.
     """
 
     cloud: PointCloud
@@ -434,6 +436,7 @@ class StyleResult:
     method: str = "pointstyle"
     mesh: Any = None
     vertex_offsets: Any = None
+    extras: dict[str, Any] = field(default_factory=dict)
 
     @property
     def steps(self) -> int:
@@ -441,7 +444,7 @@ class StyleResult:
         return len(self.history)
 
     def summary(self) -> dict[str, Any]:
-        """Everything but the cloud and mesh, JSON-ready (written beside a result)."""
+        """Everything but the cloud, the mesh and the extras, JSON-ready (written beside a result)."""
         cfg = self.config.to_dict() if hasattr(self.config, "to_dict") else (
             asdict(self.config) if dataclasses.is_dataclass(self.config) else self.config)
         return {"method": self.method, "steps": self.steps, "seconds": self.seconds,

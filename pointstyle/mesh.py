@@ -30,11 +30,11 @@ vertex order:
    their face's vertices (barycentrically), so the optimised samples and the
    displaced mesh agree. The samples' displacement is regularised as a cloud's
    (its kNN graph), and a barrier keeps faces from folding
-   (``pointstyle.transfer._MeshOffsets`` says why: the cotangent-Laplacian
+   (:class:`pointstyle.transfer.offsets.MeshOffsets` says why: the cotangent-Laplacian
    energy of :func:`smoothness_operator`, the first regulariser, stalled the
    optimisation on meshes with slivers; it stays as a measure,
-   :func:`laplacian_energy`). After the run the displacement is scaled back (halved
-   up to 10 times) if it flips a face (:func:`flipped_faces`) or adds a
+   :func:`laplacian_energy`). After the run the displacement is scaled back
+   (:func:`back_off`: halved up to 10 times) if it flips a face (:func:`flipped_faces`) or adds a
    self-intersecting pair of faces (:func:`self_intersection_pairs`; a mesh
    may come with some: pyvista's ant has 122, its legs through its body; those
    may slide onto the neighbouring faces, :func:`new_self_intersections`);
@@ -57,7 +57,7 @@ from .cloud import PointCloud, precise_dtype
 from .errors import InputError, InputTypeError, NonFiniteError
 
 __all__ = ["Mesh", "MeshSamples", "is_mesh", "as_mesh", "sample_count", "vertex_normals", "smoothness_operator",
-           "laplacian_energy", "flipped_faces", "self_intersections", "self_intersection_pairs", "new_self_intersections", "is_watertight", "MESH_KINDS"]
+           "laplacian_energy", "flipped_faces", "self_intersections", "self_intersection_pairs", "new_self_intersections", "is_watertight", "face_normals", "back_off", "BackOff", "MESH_KINDS"]
 
 #: what ``result.mesh`` is, by what was passed in: a ``trimesh.Trimesh`` for a trimesh mesh or a path,
 #: an ``open3d.geometry.TriangleMesh`` for an open3d one, a :class:`Mesh` for a Mesh
@@ -241,7 +241,7 @@ class Mesh:
         tri = self.vertices[self.faces[face]]
         bary = igl_barycentric(xyz, tri)
         xyz = np.einsum("nk,nkd->nd", bary, tri)  # exactly on the face, from its coordinates
-        normals = _face_normals(self.vertices, self.faces)[face]
+        normals = face_normals(self.vertices, self.faces)[face]
         rgb = self.colours_at(face, bary)
         cloud = PointCloud.create(xyz, normals, rgb, dtype=precise_dtype(xyz))
         return MeshSamples(self, cloud, face, bary)
@@ -426,7 +426,8 @@ def laplacian_energy(vertices: np.ndarray, faces: np.ndarray, displacement: np.n
     return float((m * (sd ** 2).sum(1)).sum())
 
 
-def _face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+def face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Unit face normals (the cross product of two edges); a face of zero area gets +z."""
     c = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
     length = np.linalg.norm(c, axis=1, keepdims=True)
     n = np.where(length > 0, c / np.maximum(length, 1e-300), 0.0)
@@ -503,6 +504,66 @@ def is_watertight(vertices: np.ndarray, faces: np.ndarray) -> bool:
     import trimesh
 
     return bool(trimesh.Trimesh(vertices, faces, process=False).is_watertight)
+
+
+# ---------------------------------------------------------------------------- the back-off of offsets
+@dataclass
+class BackOff:
+    """What :func:`back_off` kept: the offsets' scale and the mesh it gives, and what it checked."""
+
+    scale: float
+    """The factor the offsets were scaled by: 1, 1/2, ... 1/1024, or 0 (none kept)."""
+    vertices: np.ndarray
+    """``(V, 3)`` vertices moved by ``scale`` times the offsets."""
+    flipped: int
+    """Faces the kept displacement flips: 0 by construction, recorded so the result says so."""
+    pairs_before: set
+    """Self-intersecting face pairs of the mesh as given."""
+    pairs_after: set
+    """Self-intersecting face pairs of the displaced mesh."""
+    added: int
+    """Pairs the kept displacement adds (:func:`new_self_intersections`): 0 by construction."""
+
+    def summary(self, vertices: np.ndarray, faces: np.ndarray, offsets: np.ndarray) -> dict[str, Any]:
+        """The keys ``result.info["mesh"]`` records for offsets (``offsets``: the kept, scaled ones)."""
+        length = np.linalg.norm(offsets, axis=1)
+        diag = float(np.linalg.norm(vertices.max(0) - vertices.min(0)))
+        return {"offset_scale": self.scale, "flipped_faces": {"before": 0, "after": self.flipped},
+                "self_intersections": {"before": len(self.pairs_before), "after": len(self.pairs_after),
+                                       "added": self.added},
+                "watertight": {"before": is_watertight(vertices, faces),
+                               "after": is_watertight(self.vertices, faces)},
+                "offset_max_over_diagonal": float(length.max()) / diag,
+                "offset_mean_over_diagonal": float(length.mean()) / diag,
+                "laplacian_energy_over_diagonal_sq": laplacian_energy(vertices, faces, offsets) / diag ** 2}
+
+
+def back_off(vertices: np.ndarray, faces: np.ndarray, offsets: np.ndarray, halvings: int = 10) -> BackOff:
+    """Scale ``offsets`` back until the displaced mesh flips no face and adds no self-intersection.
+
+    Tries ``1, 1/2, ..., 2**-halvings`` times the offsets, keeps the first that flips no face
+    (:func:`flipped_faces`) and adds no intersecting pair of faces
+    (:func:`new_self_intersections`: a pre-existing intersection may slide onto its neighbours),
+    and keeps none (scale 0, the mesh as given) when every one does.
+
+    Args:
+        vertices: ``(V, 3)`` the mesh's vertices.
+        faces: ``(F, 3)`` its faces.
+        offsets: ``(V, 3)`` the vertices' displacement.
+        halvings: how many times to halve.
+    """
+    v0 = np.asarray(vertices, dtype=np.float64)
+    pairs0 = self_intersection_pairs(v0, faces)
+    scale = 1.0
+    for _ in range(halvings + 1):
+        v1 = v0 + scale * offsets
+        pairs1 = self_intersection_pairs(v1, faces)
+        flips = flipped_faces(v0, v1, faces)
+        added = len(new_self_intersections(pairs0, pairs1, faces))
+        if flips == 0 and added == 0:
+            return BackOff(scale, v1, flips, pairs0, pairs1, added)
+        scale /= 2
+    return BackOff(0.0, v0, 0, pairs0, pairs0, 0)
 
 
 # ---------------------------------------------------------------------------- small helpers

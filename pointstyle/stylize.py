@@ -106,7 +106,6 @@ def stylize(
 
 def _stylize_mesh(content: Any, run: Any, mesh_samples: int, mesh_colours: str, seed: int) -> StyleResult:
     """Sample a mesh content, run the method on the samples, carry the result back to the mesh."""
-    import numpy as np
     import torch
 
     from . import mesh as mesh_
@@ -127,34 +126,15 @@ def _stylize_mesh(content: Any, run: Any, mesh_samples: int, mesh_colours: str, 
                             "colours": mesh_colours}
     offsets = result.vertex_offsets
     if offsets is not None:  # back off until no face flips and no self-intersection is added
-        pairs0 = mesh_.self_intersection_pairs(v0, faces)
-        scale = 1.0
-        for _ in range(11):
-            v1 = v0 + scale * offsets
-            pairs1 = mesh_.self_intersection_pairs(v1, faces)
-            flips = mesh_.flipped_faces(v0, v1, faces)
-            added = len(mesh_.new_self_intersections(pairs0, pairs1, faces))
-            if flips == 0 and added == 0:
-                break
-            scale /= 2
-        else:
-            scale, v1 = 0.0, v0
-            flips, added, pairs1 = 0, 0, pairs0
-        if scale != 1.0:
-            moved = samples.matrix() @ (scale * offsets)
+        kept = mesh_.back_off(v0, faces, offsets)
+        v1 = kept.vertices
+        if kept.scale != 1.0:
+            moved = samples.matrix() @ (kept.scale * offsets)
             xyz = (samples.cloud.xyz.double() + torch.from_numpy(moved)).to(result.cloud.xyz.dtype)
-            normals = torch.from_numpy(mesh_._face_normals(v1, faces)[samples.face]).to(xyz.dtype)
+            normals = torch.from_numpy(mesh_.face_normals(v1, faces)[samples.face]).to(xyz.dtype)
             result.cloud = PointCloud(xyz, normals, result.cloud.rgb.to(xyz.dtype))
-        result.vertex_offsets = scale * offsets
-        length = np.linalg.norm(result.vertex_offsets, axis=1)
-        diag = float(np.linalg.norm(v0.max(0) - v0.min(0)))
-        info.update({"offset_scale": scale, "flipped_faces": {"before": 0, "after": flips},
-                     "self_intersections": {"before": len(pairs0), "after": len(pairs1), "added": added},
-                     "watertight": {"before": mesh_.is_watertight(v0, faces), "after": mesh_.is_watertight(v1, faces)},
-                     "offset_max_over_diagonal": float(length.max()) / diag,
-                     "offset_mean_over_diagonal": float(length.mean()) / diag,
-                     "laplacian_energy_over_diagonal_sq": mesh_.laplacian_energy(v0, faces, result.vertex_offsets)
-                     / diag ** 2})
+        result.vertex_offsets = kept.scale * offsets
+        info.update(kept.summary(v0, faces, result.vertex_offsets))
     rgb = result.cloud.rgb
     if mesh_colours == "texture":
         out = mesh.with_(vertices=v1, texture=samples.bake(rgb, xyz=samples.cloud.xyz.double().numpy()),

@@ -21,11 +21,11 @@ def record_run_threads(monkeypatch) -> list:
     from pointstyle import transfer as T
 
     seen: list = []
-    real = T._transfer
+    real = T.run._transfer
 
     def spy(*args, **kwargs):
         seen.append(torch.get_num_threads())
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(T, "_transfer", spy)
+    monkeypatch.setattr(T.run, "_transfer", spy)
     return seen

@@ -251,8 +251,8 @@ image = (np.random.default_rng(0).random((24, 24, 3)) * 255).astype(np.uint8)
 with warnings.catch_warnings(record=True) as w:
     warnings.simplefilter("always")
     import pointstyle.transfer as T
-    real = T._transfer
-    T._transfer = lambda *a, **k: (seen.append(torch.get_num_threads()), real(*a, **k))[1]
+    real = T.run._transfer
+    T.run._transfer = lambda *a, **k: (seen.append(torch.get_num_threads()), real(*a, **k))[1]
     pointstyle.stylize(content, image, steps=1, progress=False)
 print(blas_thread_deterministic(), seen, any("strict reproducibility" in str(x.message) for x in w))
 """

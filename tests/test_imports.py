@@ -97,7 +97,7 @@ def test_graph_sees_the_packages():
     g = import_graph()
     assert "pointstyle.stylize" in g and "pointstyle.networks.local" in g and "pointstyle.losses.sliced" in g
     assert "pointstyle.methods" in g["pointstyle.stylize"]
-    assert "pointstyle.optim" in g["pointstyle.transfer"]
+    assert "pointstyle.optim" in g["pointstyle.transfer.stage"]
 
 
 def test_no_import_circle():

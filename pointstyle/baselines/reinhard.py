@@ -10,14 +10,17 @@ makes it the floor a pattern-aware method has to clear.
 
 from __future__ import annotations
 
+import time
 import warnings
 
 import numpy as np
 import torch
 
 from ..cloud import PointCloud
+from ..config import StyleResult
+from ..errors import InputTypeError
 
-__all__ = ["reinhard"]
+__all__ = ["reinhard", "reinhard_transfer"]
 
 
 def reinhard(content: PointCloud, style: PointCloud) -> PointCloud:
@@ -38,13 +41,13 @@ def reinhard(content: PointCloud, style: PointCloud) -> PointCloud:
         ``(N, 3)``, in the content's dtype and device.
 
     Raises:
-        TypeError: ``content`` or ``style`` is not a :class:`~pointstyle.PointCloud`.
+        InputTypeError: ``content`` or ``style`` is not a :class:`~pointstyle.PointCloud` (a ``TypeError``).
     """
     from skimage.color import lab2rgb, rgb2lab
 
     for name, value in (("content", content), ("style", style)):
         if not isinstance(value, PointCloud):
-            raise TypeError(f"{name} must be a PointCloud, got {type(value).__name__}")
+            raise InputTypeError(f"{name} must be a PointCloud, got {type(value).__name__}")
     c = rgb2lab(content.rgb.detach().cpu().to(torch.float64).numpy())
     s = rgb2lab(style.rgb.detach().cpu().to(torch.float64).numpy())
     mu_c, sd_c = c.mean(axis=0), c.std(axis=0)
@@ -55,3 +58,15 @@ def reinhard(content: PointCloud, style: PointCloud) -> PointCloud:
         warnings.simplefilter("ignore", UserWarning)
         rgb = np.clip(lab2rgb(out), 0.0, 1.0)
     return content.with_rgb(torch.from_numpy(rgb))
+
+
+def reinhard_transfer(content: PointCloud, style: PointCloud) -> StyleResult:
+    """:func:`reinhard` as a method (``stylize(method="reinhard")``): a closed form, no settings.
+
+    Returns:
+        A :class:`~pointstyle.StyleResult` with no history, ``stop_reason="closed-form"``.
+    """
+    t0 = time.perf_counter()
+    cloud = reinhard(content, style)
+    return StyleResult(cloud, [], {}, time.perf_counter() - t0, 0.0, "closed-form", {},
+                       {"method": "reinhard", "network_init": None}, method="reinhard")
