@@ -5,6 +5,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from ..errors import InputError, InputTypeError
 from ..ops.determinism import det_mean
 
 __all__ = ["content_loss", "ContentLoss"]
@@ -21,11 +22,11 @@ def content_loss(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
         Scalar ``mean((x - y)^2)``.
     """
     if not isinstance(x, torch.Tensor) or not isinstance(y, torch.Tensor):
-        raise TypeError("x and y must be torch tensors")
+        raise InputTypeError("x and y must be torch tensors")
     if x.shape != y.shape:
-        raise ValueError(f"x and y must have the same shape, got {tuple(x.shape)} and {tuple(y.shape)}")
+        raise InputError(f"x and y must have the same shape, got {tuple(x.shape)} and {tuple(y.shape)}")
     if x.numel() == 0:
-        raise ValueError("x is empty")
+        raise InputError("x is empty")
     return det_mean((x - y) ** 2)  # the same bytes at any thread count
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from ..errors import InputError, InputTypeError
 from ..ops.determinism import det_gram, det_mean
 
 __all__ = ["gram_matrix", "gram_loss", "GramLoss"]
@@ -19,13 +20,13 @@ __all__ = ["gram_matrix", "gram_loss", "GramLoss"]
 
 def _check_features(name: str, f: torch.Tensor) -> None:
     if not isinstance(f, torch.Tensor):
-        raise TypeError(f"{name} must be a torch.Tensor, got {type(f).__name__}")
+        raise InputTypeError(f"{name} must be a torch.Tensor, got {type(f).__name__}")
     if not f.is_floating_point():
-        raise TypeError(f"{name} must be a float tensor, got dtype {f.dtype}")
+        raise InputTypeError(f"{name} must be a float tensor, got dtype {f.dtype}")
     if f.dim() not in (2, 3):
-        raise ValueError(f"{name} must have shape (N, C) or (B, N, C), got {tuple(f.shape)}")
+        raise InputError(f"{name} must have shape (N, C) or (B, N, C), got {tuple(f.shape)}")
     if f.shape[-2] == 0:
-        raise ValueError(f"{name} is empty: it has no points")
+        raise InputError(f"{name} is empty: it has no points")
 
 
 def gram_matrix(features: torch.Tensor, *, center: bool = False) -> torch.Tensor:
@@ -64,7 +65,7 @@ def gram_loss(x: torch.Tensor, y: torch.Tensor, *, center: bool = False) -> torc
     gx = gram_matrix(x, center=center)
     gy = gram_matrix(y, center=center)
     if gx.shape != gy.shape:
-        raise ValueError(f"x and y must have the same number of channels, got {x.shape[-1]} and {y.shape[-1]}")
+        raise InputError(f"x and y must have the same number of channels, got {x.shape[-1]} and {y.shape[-1]}")
     return det_mean((gx - gy) ** 2)  # 256^2 entries and more: a plain mean splits by thread
 
 
@@ -84,5 +85,5 @@ class GramLoss(nn.Module):
     def forward(self, features: torch.Tensor) -> torch.Tensor:
         g = gram_matrix(features, center=self.center)
         if g.shape != self.target.shape:
-            raise ValueError(f"features must have {self.target.shape[-1]} channels, got {features.shape[-1]}")
+            raise InputError(f"features must have {self.target.shape[-1]} channels, got {features.shape[-1]}")
         return det_mean((g - self.target) ** 2)

@@ -65,6 +65,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from ..errors import ConfigError, InputError, InputTypeError, NonFiniteError
 from ..ops.determinism import run_single_threaded
 
 __all__ = [
@@ -111,20 +112,20 @@ class NearestNeighbors(NamedTuple):
 def _check_points(name: str, t: object, *, allow_batched: bool = True) -> torch.Tensor:
     """Type / dtype / rank checks shared by the losses (not finiteness)."""
     if not isinstance(t, torch.Tensor):
-        raise TypeError(f"{name} must be a torch.Tensor, got {type(t).__name__}")
+        raise InputTypeError(f"{name} must be a torch.Tensor, got {type(t).__name__}")
     if not t.is_floating_point():
-        raise TypeError(f"{name} must be a floating-point tensor, got dtype {t.dtype}")
+        raise InputTypeError(f"{name} must be a floating-point tensor, got dtype {t.dtype}")
     if allow_batched:
         if t.dim() not in (2, 3):
-            raise ValueError(f"{name} must have shape (N, D) or (B, N, D), got {tuple(t.shape)}")
+            raise InputError(f"{name} must have shape (N, D) or (B, N, D), got {tuple(t.shape)}")
     elif t.dim() != 2:
-        raise ValueError(f"{name} must have shape (N, D), got {tuple(t.shape)}")
+        raise InputError(f"{name} must have shape (N, D), got {tuple(t.shape)}")
     if t.dim() == 3 and t.shape[0] == 0:
-        raise ValueError(f"{name} is empty: batch size 0, got shape {tuple(t.shape)}")
+        raise InputError(f"{name} is empty: batch size 0, got shape {tuple(t.shape)}")
     if t.shape[-2] == 0:
-        raise ValueError(f"{name} is empty: expected at least one point, got shape {tuple(t.shape)}")
+        raise InputError(f"{name} is empty: expected at least one point, got shape {tuple(t.shape)}")
     if t.shape[-1] == 0:
-        raise ValueError(f"{name} must have at least one column, got shape {tuple(t.shape)}")
+        raise InputError(f"{name} must have at least one column, got shape {tuple(t.shape)}")
     return t
 
 
@@ -135,15 +136,15 @@ def _check_pair(
     y = _check_points(yname, y, allow_batched=allow_batched)
     if y.dim() != x.dim():
         want = "(B, M, D)" if x.dim() == 3 else "(M, D)"
-        raise ValueError(f"{yname} must have shape {want} to match {xname} {tuple(x.shape)}, got {tuple(y.shape)}")
+        raise InputError(f"{yname} must have shape {want} to match {xname} {tuple(x.shape)}, got {tuple(y.shape)}")
     if y.shape[-1] != x.shape[-1]:
-        raise ValueError(f"{yname} must have {x.shape[-1]} columns to match {xname}, got {y.shape[-1]}")
+        raise InputError(f"{yname} must have {x.shape[-1]} columns to match {xname}, got {y.shape[-1]}")
     if x.dim() == 3 and y.shape[0] != x.shape[0]:
-        raise ValueError(f"{yname} must have batch size {x.shape[0]} to match {xname}, got {y.shape[0]}")
+        raise InputError(f"{yname} must have batch size {x.shape[0]} to match {xname}, got {y.shape[0]}")
     if y.dtype != x.dtype:
-        raise TypeError(f"{yname} must have dtype {x.dtype} to match {xname}, got {y.dtype}")
+        raise InputTypeError(f"{yname} must have dtype {x.dtype} to match {xname}, got {y.dtype}")
     if y.device != x.device:
-        raise ValueError(f"{yname} must be on device {x.device} to match {xname}, got {y.device}")
+        raise InputError(f"{yname} must be on device {x.device} to match {xname}, got {y.device}")
     return x, y
 
 
@@ -151,11 +152,11 @@ def _check_features_like(name: str, f: object, ref: torch.Tensor, refname: str) 
     """Check ``f: (N, C)`` against a stored ``ref: (M, C)``, naming ``f`` in the messages."""
     f = _check_points(name, f, allow_batched=False)
     if f.shape[-1] != ref.shape[-1]:
-        raise ValueError(f"{name} must have {ref.shape[-1]} columns to match {refname}, got {f.shape[-1]}")
+        raise InputError(f"{name} must have {ref.shape[-1]} columns to match {refname}, got {f.shape[-1]}")
     if f.dtype != ref.dtype:
-        raise TypeError(f"{name} must have dtype {ref.dtype} to match {refname}, got {f.dtype}")
+        raise InputTypeError(f"{name} must have dtype {ref.dtype} to match {refname}, got {f.dtype}")
     if f.device != ref.device:
-        raise ValueError(f"{name} must be on device {ref.device} to match {refname}, got {f.device}")
+        raise InputError(f"{name} must be on device {ref.device} to match {refname}, got {f.device}")
 
 
 def _check_lengths(name: str, lengths: object, points: torch.Tensor, pname: str) -> torch.Tensor | None:
@@ -163,28 +164,28 @@ def _check_lengths(name: str, lengths: object, points: torch.Tensor, pname: str)
     if lengths is None:
         return None
     if points.dim() != 3:
-        raise ValueError(f"{name} is only valid for batched (B, N, D) {pname}, got {pname} of shape {tuple(points.shape)}")
+        raise ConfigError(f"{name} is only valid for batched (B, N, D) {pname}, got {pname} of shape {tuple(points.shape)}")
     if isinstance(lengths, torch.Tensor):
         if lengths.is_floating_point() or lengths.is_complex() or lengths.dtype == torch.bool:
-            raise TypeError(f"{name} must be an integer tensor, got dtype {lengths.dtype}")
+            raise InputTypeError(f"{name} must be an integer tensor, got dtype {lengths.dtype}")
         lt = lengths.detach().to("cpu", torch.int64)
     else:
         try:
             lt = torch.as_tensor(lengths)
         except (TypeError, ValueError, RuntimeError) as err:
-            raise TypeError(f"{name} must be a (B,) integer tensor or sequence, got {type(lengths).__name__}") from err
+            raise InputTypeError(f"{name} must be a (B,) integer tensor or sequence, got {type(lengths).__name__}") from err
         if lt.is_floating_point() or lt.dtype == torch.bool:
-            raise TypeError(f"{name} must contain integers, got dtype {lt.dtype}")
+            raise InputTypeError(f"{name} must contain integers, got dtype {lt.dtype}")
         lt = lt.to(torch.int64)
     b, n = points.shape[0], points.shape[1]
     if lt.shape != (b,):
-        raise ValueError(f"{name} must have shape ({b},) to match {pname}, got {tuple(lt.shape)}")
+        raise InputError(f"{name} must have shape ({b},) to match {pname}, got {tuple(lt.shape)}")
     if int(lt.max()) > n:
         i = int(lt.argmax())
-        raise ValueError(f"{name} must be at most {n} (the padded size of {pname}), got {int(lt[i])} at index {i}")
+        raise InputError(f"{name} must be at most {n} (the padded size of {pname}), got {int(lt[i])} at index {i}")
     if int(lt.min()) < 1:
         i = int(lt.argmin())
-        raise ValueError(f"{name}[{i}] is {int(lt[i])}: {pname}[{i}] is empty, expected at least one point")
+        raise InputError(f"{name}[{i}] is {int(lt[i])}: {pname}[{i}] is empty, expected at least one point")
     return lt
 
 
@@ -214,12 +215,12 @@ def _check_finite(name: str, t: torch.Tensor, mask: torch.Tensor | None) -> None
         bad = bad & mask[..., None]
     count = int(bad.sum())
     if count:
-        raise ValueError(f"{name} contains NaN or inf: {count} non-finite entries, expected all finite")
+        raise NonFiniteError(f"{name} contains NaN or inf: {count} non-finite entries, expected all finite")
 
 
 def _check_choice(name: str, value: object, choices: Sequence[str]) -> str:
     if value not in choices:
-        raise ValueError(f"{name} must be one of {', '.join(repr(c) for c in choices)}, got {value!r}")
+        raise ConfigError(f"{name} must be one of {', '.join(repr(c) for c in choices)}, got {value!r}")
     return value  # type: ignore[return-value]
 
 
@@ -227,7 +228,7 @@ def _check_chunk_size(chunk_size: int | None) -> int:
     if chunk_size is None:
         return DEFAULT_CHUNK_SIZE
     if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
-        raise ValueError(f"chunk_size must be a positive int or None, got {chunk_size!r}")
+        raise ConfigError(f"chunk_size must be a positive int or None, got {chunk_size!r}")
     return chunk_size
 
 
@@ -653,7 +654,7 @@ def _batched_idx(
     idx = torch.zeros(b, n, k, dtype=torch.int64, device=x3.device)
     for i, ni, mi in _real_sizes(xl, yl, b, n, m):
         if k > mi:
-            raise ValueError(f"k must be at most the number of points in y[{i}] ({mi}), got {k}")
+            raise InputError(f"k must be at most the number of points in y[{i}] ({mi}), got {k}")
         idx[i, :ni] = _search_idx(x3[i, :ni], y3[i, :mi], k, cosine=cosine, method=method, chunk_size=chunk_size)
     return idx
 
@@ -726,20 +727,20 @@ def nearest(
         Euclidean distance (squared if ``squared``) or ``1 - cos``.
 
     Raises:
-        TypeError: non-tensor input, non-float dtype, or dtypes that differ.
-        ValueError: bad shapes, mismatched ``D`` or batch size, empty sets,
+        InputTypeError: non-tensor input, non-float dtype, or dtypes that differ (a ``TypeError``).
+        InputError: bad shapes, mismatched ``D`` or batch size, empty sets,
             NaN / inf, different devices, bad lengths, ``k`` out of range.
     """
     _check_choice("metric", metric, _METRICS)
     _check_choice("method", method, _METHODS)
     chunk = _check_chunk_size(chunk_size)
     if isinstance(k, bool) or not isinstance(k, int) or k < 1:
-        raise ValueError(f"k must be a positive int, got {k!r}")
+        raise ConfigError(f"k must be a positive int, got {k!r}")
     if squared and metric != "euclidean":
-        raise ValueError(f"squared=True needs metric='euclidean', got metric={metric!r}")
+        raise ConfigError(f"squared=True needs metric='euclidean', got metric={metric!r}")
     x3, y3, xl, yl, batched = _prepare(x, y, x_lengths, y_lengths)
     if k > y3.shape[1]:
-        raise ValueError(f"k must be at most the number of points in y ({y3.shape[1]}), got {k}")
+        raise InputError(f"k must be at most the number of points in y ({y3.shape[1]}), got {k}")
     cosine = metric == "cosine"
     if cosine:
         x3 = F.normalize(x3, dim=-1, eps=_NORMALIZE_EPS)

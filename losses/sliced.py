@@ -41,6 +41,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from ..errors import ConfigError, InputError, InputTypeError
 from .nn_search import _check_features_like, _check_finite, _check_pair, _check_points
 
 __all__ = [
@@ -54,19 +55,19 @@ __all__ = [
 
 def _check_projections(projections: object) -> int:
     if isinstance(projections, bool) or not isinstance(projections, int) or projections < 1:
-        raise ValueError(f"projections must be a positive int, got {projections!r}")
+        raise ConfigError(f"projections must be a positive int, got {projections!r}")
     return projections
 
 
 def _check_rows(n: object) -> int:
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise ValueError(f"n must be a positive int, got {n!r}")
+        raise ConfigError(f"n must be a positive int, got {n!r}")
     return n
 
 
 def _check_p(p: object) -> float:
     if isinstance(p, bool) or not isinstance(p, (int, float)) or not (p >= 1) or p == float("inf"):
-        raise ValueError(f"p must be a finite number >= 1, got {p!r}")
+        raise ConfigError(f"p must be a finite number >= 1, got {p!r}")
     return float(p)
 
 
@@ -93,7 +94,7 @@ def random_directions(
         ``(C, P)`` tensor whose columns have unit norm.
     """
     if isinstance(dim, bool) or not isinstance(dim, int) or dim < 1:
-        raise ValueError(f"dim must be a positive int, got {dim!r}")
+        raise ConfigError(f"dim must be a positive int, got {dim!r}")
     _check_projections(projections)
     if generator is None:
         generator = torch.Generator(device="cpu").manual_seed(seed)
@@ -182,13 +183,13 @@ def _ties_by_index(s: np.ndarray, order: np.ndarray) -> None:
 
 def _check_directions(directions: object, c: int, ref: torch.Tensor) -> torch.Tensor:
     if not isinstance(directions, torch.Tensor):
-        raise TypeError(f"directions must be a torch.Tensor, got {type(directions).__name__}")
+        raise InputTypeError(f"directions must be a torch.Tensor, got {type(directions).__name__}")
     if directions.dim() != 2 or directions.shape[0] != c or directions.shape[1] < 1:
-        raise ValueError(f"directions must have shape ({c}, P) with P >= 1, got {tuple(directions.shape)}")
+        raise InputError(f"directions must have shape ({c}, P) with P >= 1, got {tuple(directions.shape)}")
     if directions.dtype != ref.dtype:
-        raise TypeError(f"directions must have dtype {ref.dtype} to match x, got {directions.dtype}")
+        raise InputTypeError(f"directions must have dtype {ref.dtype} to match x, got {directions.dtype}")
     if directions.device != ref.device:
-        raise ValueError(f"directions must be on device {ref.device} to match x, got {directions.device}")
+        raise InputError(f"directions must be on device {ref.device} to match x, got {directions.device}")
     _check_finite("directions", directions, None)
     return directions
 
@@ -425,6 +426,6 @@ class SlicedWassersteinToSize(nn.Module):
         # directions.T is (P, C): its columns, dtype and device are the style's
         _check_features_like("features", features, self.directions.T, "the style features")
         if features.shape[0] != self.target.shape[-1]:
-            raise ValueError(f"features must have {self.target.shape[-1]} rows (the n this loss was built for), "
+            raise InputError(f"features must have {self.target.shape[-1]} rows (the n this loss was built for), "
                              f"got {features.shape[0]}")
         return _wasserstein_sorted(_sorted_projections(features, self.directions), self.target, 2.0).mean()

@@ -31,10 +31,14 @@ class TapNetwork(nn.Module, abc.ABC):
             every per-point tap).
         k: neighbours per point that :meth:`prepare` needs; a cloud needs at
             least ``max(k, 3)`` points.
-        init: ``"random"`` (seeded, untrained), ``"trained"`` (shipped or given
-            weights), ``"none"`` (nothing to learn) or ``"pretrained"`` (weights
-            from elsewhere, e.g. VGG19's).
-        weights_sha256: hash of the trained weights loaded, else ``None``.
+        weights_options: the values of ``weights`` it can honour (of
+            :data:`pointstyle.networks.WEIGHTS`: ``"pretrained"``, ``"trained"``,
+            ``"random"``, ``"none"``); :func:`pointstyle.networks.load` refuses the others.
+        default_weights: what ``weights=None`` means for it.
+        init: the weights it holds, set by :func:`pointstyle.networks.load`: ``"pretrained"``
+            (made elsewhere, e.g. VGG19's), ``"trained"`` (the library's, shipped or given),
+            ``"random"`` (seeded, untrained) or ``"none"`` (nothing to learn).
+        weights_sha256: hash of the weights file it read, else ``None``.
         config: the architecture's arguments (recorded with every result).
         moves_positions: whether gradients reach ``xyz`` (offsets need it).
         default_loss: the style loss used when ``StyleConfig.style_loss`` is ``None``.
@@ -48,6 +52,8 @@ class TapNetwork(nn.Module, abc.ABC):
     taps: tuple[str, ...] = ()
     default_layers: Optional[tuple[str, ...]] = None
     k: int = 16
+    weights_options: tuple[str, ...] = ("random",)
+    default_weights: str = "random"
     init: str = "random"
     weights_sha256: Optional[str] = None
     config: dict = {}

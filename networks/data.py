@@ -51,6 +51,7 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from ..cloud import PointCloud
+from ..errors import ConfigError
 from ..ops.geometry import grid_subsample
 
 __all__ = [
@@ -317,7 +318,7 @@ def _primitive(family: str, variant: int):
         r, hgt = [(0.5, 1.0), (0.3, 1.4), (0.6, 0.6)][variant]
         mesh = c.cone(radius=r, height=hgt, sections=40)
     else:  # pragma: no cover - guarded by the callers
-        raise ValueError(f"unknown primitive {family!r}")
+        raise ConfigError(f"unknown primitive {family!r}")
     mesh = mesh.subdivide_to_size(0.08, max_iter=12)
     return np.ascontiguousarray(mesh.vertices, dtype=np.float64), np.ascontiguousarray(mesh.faces)
 
@@ -387,11 +388,11 @@ def make_shape(
 
     lo, hi = int(points_range[0]), int(points_range[1])
     if not 16 <= lo <= hi:
-        raise ValueError(f"points_range must be (lo, hi) with 16 <= lo <= hi, got {tuple(points_range)}")
+        raise ConfigError(f"points_range must be (lo, hi) with 16 <= lo <= hi, got {tuple(points_range)}")
     s = int(rng.integers(len(SHAPES))) if shape is None else int(shape)
     dk = int(rng.integers(len(DEFORMS))) if deform is None else int(deform)
     if not (0 <= s < len(SHAPES) and 0 <= dk < len(DEFORMS)):
-        raise ValueError(f"shape must be in [0, {len(SHAPES)}) and deform in [0, {len(DEFORMS)})")
+        raise ConfigError(f"shape must be in [0, {len(SHAPES)}) and deform in [0, {len(DEFORMS)})")
     v, f = _shape_mesh(rng, SHAPES[s])
     v = _deform(v, DEFORMS[dk], rng)
     v = Rotation.random(rng=rng).apply(v)
@@ -433,7 +434,7 @@ def make_texture(
     t = int(rng.integers(len(TEXTURES))) if texture is None else int(texture)
     b = int(rng.integers(n_scales)) if scale is None else int(scale)
     if not (0 <= t < len(TEXTURES) and 0 <= b < n_scales):
-        raise ValueError(f"texture must be in [0, {len(TEXTURES)}) and scale in [0, {n_scales})")
+        raise ConfigError(f"texture must be in [0, {len(TEXTURES)}) and scale in [0, {n_scales})")
     length = unit * math.exp(rng.uniform(math.log(SCALE_EDGES[b]), math.log(SCALE_EDGES[b + 1])))
     pal = random_palette(rng)
     name = TEXTURES[t]
@@ -533,6 +534,6 @@ def make_dataset(
         A list of ``(cloud, labels)``.
     """
     if n < 0:
-        raise ValueError(f"n must be non-negative, got {n}")
+        raise ConfigError(f"n must be non-negative, got {n}")
     return [make_sample(np.random.default_rng([int(seed), i]), points_range, jitter=jitter,
                         texture=(i % len(TEXTURES)) if balanced else None) for i in range(int(n))]

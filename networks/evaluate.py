@@ -32,6 +32,7 @@ import torch
 from . import card as _card
 from . import load, read_weights
 from . import data as D
+from ..errors import ConfigError
 from .train import Heads, features, head_taps, pooled, prepare_input
 
 __all__ = ["EVAL_SEED", "evaluate", "probe_accuracy"]
@@ -130,17 +131,17 @@ def evaluate(
 
     t0 = time.perf_counter()
     if weights not in ("trained", "random"):
-        raise ValueError(f"weights must be 'trained' or 'random', got {weights!r}")
+        raise ConfigError(f"weights must be 'trained' or 'random', got {weights!r}")
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 4:
-        raise ValueError(f"samples must be an integer >= 4, got {samples!r}")
+        raise ConfigError(f"samples must be an integer >= 4, got {samples!r}")
     if not 0 < test_fraction < 1:
-        raise ValueError(f"test_fraction must lie in (0, 1), got {test_fraction}")
+        raise ConfigError(f"test_fraction must lie in (0, 1), got {test_fraction}")
     net = load(name, weights=weights, seed=network_seed, weights_dir=weights_dir, **arch)
     info = _card(name, weights_dir=weights_dir) if weights == "trained" else None
     if info is not None:
         used = {info["data"].get("train_seed"), info["data"].get("heldout_seed")}
         if seed in used:
-            raise ValueError(f"seed {seed} was used to train {name!r} (card seeds {sorted(used)}): pick another")
+            raise ConfigError(f"seed {seed} was used to train {name!r} (card seeds {sorted(used)}): pick another")
         if points_range is None:
             points_range = tuple(info["data"]["points_range"])
     points_range = (1024, 4096) if points_range is None else tuple(points_range)

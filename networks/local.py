@@ -30,6 +30,7 @@ import torch
 from torch import nn
 
 from ..cloud import PointCloud
+from ..errors import ConfigError, InputError
 from ..ops.determinism import det_silu, gather_rows
 from ..ops.geometry import Neighbourhoods, build_neighbourhoods, parse_direction
 from .base import TapNetwork
@@ -144,6 +145,10 @@ class LocalNet(TapNetwork):
         seed: seed of the deterministic random initialisation.
     """
 
+    #: the library's own weights (``networks/weights/local.pt``) or seeded random ones
+    weights_options = ("trained", "random")
+    default_weights = "trained"
+
     def __init__(
         self,
         channels: Sequence[int] = (16, 32, 32, 64, 64),
@@ -156,11 +161,11 @@ class LocalNet(TapNetwork):
     ) -> None:
         super().__init__()
         if activation not in _ACTIVATIONS:
-            raise ValueError(f"activation must be one of {sorted(_ACTIVATIONS)}, got {activation!r}")
+            raise ConfigError(f"activation must be one of {sorted(_ACTIVATIONS)}, got {activation!r}")
         self.activation = activation
         self._act = _ACTIVATIONS[activation]
         if len(channels) < 1:
-            raise ValueError("channels must name at least one layer")
+            raise ConfigError("channels must name at least one layer")
         self.k = int(k)
         self.channels = tuple(int(c) for c in channels)
         layers = []
@@ -217,7 +222,7 @@ class LocalNet(TapNetwork):
             ``{"conv1": (N, C_1), "conv2": (N_1, C_2), ...}``.
         """
         if nbh is None:
-            raise ValueError("nbh is required: call network.prepare(cloud) first")
+            raise InputError("nbh is required: call network.prepare(cloud) first")
         if weights is None:
             weights = self.kernel_weights_all(xyz, nbh)
         f = (rgb - 0.5) * 2.0

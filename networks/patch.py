@@ -15,6 +15,7 @@ from typing import Any, Optional
 import torch
 
 from ..cloud import PointCloud
+from ..errors import InputError
 from ..ops.determinism import gather_rows
 from ..ops.geometry import Neighbourhoods, build_neighbourhoods, parse_direction
 from .base import TapNetwork
@@ -35,6 +36,11 @@ class PatchNet(TapNetwork):
         rings: kernel rings.
         seed: unused (no weights); kept for a uniform interface.
     """
+
+    #: nothing to learn: ``weights="none"`` (or ``None``)
+    weights_options = ("none",)
+    default_weights = "none"
+    init = "none"
 
     def __init__(self, levels: int = 5, *, k: int = 16, sigma: float = 0.8, rings: int = 2, seed: int = 0) -> None:
         super().__init__()
@@ -73,7 +79,7 @@ class PatchNet(TapNetwork):
         weights: Optional[list[torch.Tensor]] = None,
     ) -> dict[str, torch.Tensor]:
         if nbh is None:
-            raise ValueError("nbh is required: call network.prepare(cloud) first")
+            raise InputError("nbh is required: call network.prepare(cloud) first")
         if weights is None:
             weights = self.kernel_weights_all(xyz, nbh)
         f = rgb

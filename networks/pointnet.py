@@ -31,6 +31,11 @@ class PointNetMW(TapNetwork):
         seed: seed of the deterministic random initialisation.
     """
 
+    #: weights trained by the library on its procedural data, or seeded random ones (the paper's
+    #: ModelNet weights are not available)
+    weights_options = ("trained", "random")
+    default_weights = "trained"
+
     def __init__(self, channels: Sequence[int] = (64, 64, 64, 128, 1024), *, seed: int = 0) -> None:
         super().__init__()
         self.channels = tuple(int(c) for c in channels)

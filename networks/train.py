@@ -40,6 +40,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from ..errors import ConfigError, InputError, OutputError, OutputExistsError
 from ..ops import geometry
 from ..cloud import PointCloud
 from ..ops.geometry import Neighbourhoods
@@ -320,40 +321,40 @@ def train(
         A :class:`TrainResult`.
 
     Raises:
-        ValueError: a network without weights, bad settings, or weights larger
+        ConfigError: a network without weights, bad settings, or weights larger
             than :data:`MAX_BYTES`.
-        FileExistsError: outputs exist and ``force`` is false.
+        OutputExistsError: outputs exist and ``force`` is false (a ``FileExistsError``).
     """
     from tqdm.auto import tqdm
 
     t0 = time.perf_counter()
     if name not in trainable():
-        raise ValueError(f"network must be one of {trainable()} to train, got {name!r}")
+        raise ConfigError(f"network must be one of {trainable()} to train, got {name!r}")
     if not (minutes > 0 and math.isfinite(minutes)):
-        raise ValueError(f"minutes must be a positive number, got {minutes}")
+        raise ConfigError(f"minutes must be a positive number, got {minutes}")
     for label, v, least in (("batch", batch, 1), ("heldout", heldout, 1), ("pool", pool, 1),
                             ("refresh_every", refresh_every, 0), ("eval_every", eval_every, 0),
                             ("head_hidden", head_hidden, 0)):
         if isinstance(v, bool) or not isinstance(v, int) or v < least:
-            raise ValueError(f"{label} must be an integer >= {least}, got {v!r}")
+            raise ConfigError(f"{label} must be an integer >= {least}, got {v!r}")
     if max_steps is not None and (not isinstance(max_steps, int) or max_steps < 1):
-        raise ValueError(f"max_steps must be a positive integer or None, got {max_steps!r}")
+        raise ConfigError(f"max_steps must be a positive integer or None, got {max_steps!r}")
     if not (lr > 0 and math.isfinite(lr)):
-        raise ValueError(f"lr must be a positive number, got {lr}")
+        raise ConfigError(f"lr must be a positive number, got {lr}")
     heldout_seed = seed + HELDOUT_OFFSET if heldout_seed is None else int(heldout_seed)
     if heldout_seed == seed:
-        raise ValueError("heldout_seed must differ from seed")
+        raise ConfigError("heldout_seed must differ from seed")
 
     net = _REGISTRY[name](seed=seed, **arch)
     n_params = sum(p.numel() for p in net.parameters())
     if 4 * n_params > MAX_BYTES:
-        raise ValueError(f"{name} with {arch} has {n_params} parameters ({4 * n_params / 1e6:.1f} MB as float32), "
+        raise ConfigError(f"{name} with {arch} has {n_params} parameters ({4 * n_params / 1e6:.1f} MB as float32), "
                          f"more than the {MAX_BYTES / 1e6:.0f} MB a weights file may take")
     taps = tuple(heads_on) if heads_on else head_taps(net)
     channels = tap_channels(net)
     for t in taps:
         if t not in channels:
-            raise ValueError(f"heads_on: {t!r} is not a tap of {name!r}; taps are {list(net.taps)}")
+            raise ConfigError(f"heads_on: {t!r} is not a tap of {name!r}; taps are {list(net.taps)}")
     classes = D.n_classes()
     heads = Heads(sum(2 * channels[t] for t in taps), classes, head_hidden, seed)
 
@@ -361,10 +362,10 @@ def train(
     paths = {"weights": out / f"{name}.pt", "heads": out / f"{name}.heads.pt", "card": out / f"{name}.json",
              "log": out / f"{name}.log.jsonl"}
     if out.exists() and not out.is_dir():
-        raise NotADirectoryError(f"{out}: exists and is not a folder")
+        raise OutputError(f"{out}: exists and is not a folder")
     for p in paths.values():
         if p.exists() and not force:
-            raise FileExistsError(f"{p}: exists already (pass force=True / --force to overwrite)")
+            raise OutputExistsError(f"{p}: exists already (pass force=True / --force to overwrite)")
     out.mkdir(parents=True, exist_ok=True)
 
     deadline = t0 + 60.0 * minutes
@@ -453,7 +454,7 @@ def train(
     # ------------------------------------------------------------------ save
     blob, head_blob = _state_bytes(net), _state_bytes(heads)
     if len(blob) > MAX_BYTES:  # pragma: no cover - guarded by the parameter count above
-        raise ValueError(f"{paths['weights']}: {len(blob)} bytes, more than {MAX_BYTES}")
+        raise ConfigError(f"{paths['weights']}: {len(blob)} bytes, more than {MAX_BYTES}")
     from .._version import __version__
 
     majority = {t: float(np.bincount([it.labels[t] for it in held], minlength=n).max() / len(held))

@@ -23,6 +23,7 @@ import torch
 from scipy.spatial import cKDTree
 from torch import nn
 
+from .errors import ConfigError
 from .ops.determinism import det_mean, gather_rows
 from .ops.geometry import grid_subsample
 
@@ -44,9 +45,9 @@ class ColourField(nn.Module):
                  k: int = 4) -> None:
         super().__init__()
         if len(levels) == 0:
-            raise ValueError("levels must name at least one level")
+            raise ConfigError("levels must name at least one level")
         if any(int(l_) < 0 for l_ in levels):
-            raise ValueError(f"levels must be non-negative, got {list(levels)}")
+            raise ConfigError(f"levels must be non-negative, got {list(levels)}")
         self.levels = tuple(sorted(set(int(l_) for l_ in levels)))
         x = xyz.detach().cpu().double().numpy()
         n = len(x)

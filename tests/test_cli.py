@@ -147,7 +147,8 @@ def test_transfer_failure_leaves_no_partial_outputs(tmp_path, inputs, capsys, ba
 
 
 def test_transfer_render_failure_leaves_no_outputs(tmp_path, inputs, capsys, monkeypatch):
-    """The sheet is made before anything is written, so a failing render leaves no result behind."""
+    """The sheet is made before anything is written, so a failing render leaves no result behind (a bare
+    ValueError is a bug: traceback, exit 1)."""
     import importlib
 
     render_module = importlib.import_module("pointstyle.render")  # pointstyle.render is the function
@@ -161,8 +162,9 @@ def test_transfer_render_failure_leaves_no_outputs(tmp_path, inputs, capsys, mon
     out.mkdir()
     rc = main(["transfer", str(content), str(style), "-o", str(out / "r.ply"), "--render", str(out / "s.png"),
                "--steps", "1", "--quiet"])
-    assert rc == 2
-    assert "renderer exploded" in capsys.readouterr().err
+    assert rc == 1
+    err = capsys.readouterr().err
+    assert "ValueError: renderer exploded" in err and "Traceback" in err
     assert _files(out) == []
 
 
@@ -351,28 +353,46 @@ def test_networks_eval_json_checked_before_the_evaluation(tmp_path, capsys, monk
 
 
 # ---------------------------------------------------------------------------- user errors vs bugs
-def test_a_bug_prints_its_traceback_and_exits_1(tmp_path, inputs, capsys, monkeypatch):
+@pytest.mark.parametrize("exc", [RuntimeError, ValueError, TypeError, OSError, KeyError, AttributeError])
+def test_a_bug_prints_its_traceback_and_exits_1(tmp_path, inputs, capsys, monkeypatch, exc):
+    """Anything but a PointstyleError is a bug, the built-ins the dependencies raise included: pointstyle
+    raises none of them on purpose, so one reaching the CLI gets its traceback and exit 1."""
     from pointstyle.apps import cli
 
     def broken(args):
-        raise RuntimeError("internal invariant broken")
+        raise exc("internal invariant broken")
 
     monkeypatch.setattr(cli, "_cmd_render", broken)
     content, _ = inputs
     assert main(["render", str(content), "-o", str(tmp_path / "r.png")]) == 1
     err = capsys.readouterr().err
-    assert "Traceback" in err and "RuntimeError: internal invariant broken" in err
+    assert "Traceback" in err and f"{exc.__name__}: " in err and "internal invariant broken" in err
     assert err.strip().endswith("this is a bug in pointstyle; please report it")
 
 
-@pytest.mark.parametrize("exc", ["pointstyle", "ValueError", "OSError", "TypeError"])
-def test_user_errors_print_one_line_and_exit_2(tmp_path, inputs, capsys, monkeypatch, exc):
+def test_out_of_memory_prints_its_traceback_and_a_hint(tmp_path, inputs, capsys, monkeypatch):
     from pointstyle.apps import cli
-    from pointstyle.errors import InputError
+
+    monkeypatch.setattr(cli, "_cmd_render", lambda args: (_ for _ in ()).throw(MemoryError()))
+    content, _ = inputs
+    assert main(["render", str(content), "-o", str(tmp_path / "r.png")]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" in err and err.strip().endswith("out of memory (try fewer --points or a smaller style)")
+
+
+@pytest.mark.parametrize("name", ["InputError", "InputTypeError", "ConfigError", "UnknownSettingError",
+                                  "FileFormatError", "InputFileNotFoundError", "OutputError", "OutputExistsError",
+                                  "NonFiniteError", "MissingDependencyError"])
+def test_user_errors_print_one_line_and_exit_2(tmp_path, inputs, capsys, monkeypatch, name):
+    """Every PointstyleError (and only those) is one line on stderr and exit 2."""
+    from pointstyle import errors
+    from pointstyle.apps import cli
+
+    cls = getattr(errors, name)
+    assert issubclass(cls, errors.PointstyleError)
 
     def broken(args):
-        raise {"pointstyle": InputError, "ValueError": ValueError, "OSError": OSError,
-               "TypeError": TypeError}[exc]("bad.ply: cannot read\nsecond line")
+        raise cls("bad.ply: cannot read\nsecond line")
 
     monkeypatch.setattr(cli, "_cmd_render", broken)
     content, _ = inputs
@@ -382,6 +402,22 @@ def test_user_errors_print_one_line_and_exit_2(tmp_path, inputs, capsys, monkeyp
     monkeypatch.setenv("POINTSTYLE_TRACEBACK", "1")
     assert main(["render", str(content), "-o", str(tmp_path / "r.png")]) == 2
     assert "Traceback" in capsys.readouterr().err
+
+
+def test_every_error_class_keeps_its_builtin():
+    """Callers' ``except ValueError`` / ``except TypeError`` keep working: each class subclasses the built-in
+    it stands for."""
+    from pointstyle import errors
+
+    for name in errors.__all__:
+        assert issubclass(getattr(errors, name), errors.PointstyleError), name
+    assert issubclass(errors.InputError, ValueError) and issubclass(errors.ConfigError, ValueError)
+    assert issubclass(errors.InputTypeError, TypeError) and issubclass(errors.UnknownSettingError, TypeError)
+    assert issubclass(errors.FileFormatError, ValueError) and issubclass(errors.NonFiniteError, ValueError)
+    assert issubclass(errors.InputFileNotFoundError, FileNotFoundError)
+    assert issubclass(errors.OutputError, OSError) and issubclass(errors.OutputExistsError, FileExistsError)
+    assert issubclass(errors.OutputFormatError, ValueError)
+    assert issubclass(errors.MissingDependencyError, ImportError)
 
 
 def test_cli_direction_and_palette_weight_reach_the_config(tmp_path):

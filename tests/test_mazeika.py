@@ -130,7 +130,7 @@ def test_layer_features_equal_the_network_taps(clouds):
     from pointstyle import networks
 
     content, _ = clouds
-    net = networks.load("pointnet-mw", seed=0)
+    net = networks.load("pointnet-mw", weights="random", seed=0)
     full = net(content.xyz, content.normals, content.rgb)
     for tap in net.taps:
         assert torch.equal(layer_features(net, content.xyz, content.normals, content.rgb, tap), full[tap]), tap
@@ -143,7 +143,7 @@ def test_run_losses_are_the_weighted_formulas(clouds):
 
     content, style = clouds
     r = mazeika_transfer(content, style, loss="gram", optimise="rgb", steps=1, style_weight=4.0, content_weight=0.5)
-    net = networks.load("pointnet-mw", seed=0)
+    net = networks.load("pointnet-mw", weights="random", seed=0)
     xyz = geometry.normalise(content.xyz)[0]
     f = net(xyz, content.normals, r.cloud.rgb)["conv3"]
     fc = net(xyz, content.normals, content.rgb)["conv3"]

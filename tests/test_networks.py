@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from pointstyle import PointCloud, networks
 from pointstyle.losses import gram_matrix
-from pointstyle.networks import LocalNet, PatchNet, PointNetMW, kernel_points
+from pointstyle.networks import LocalNet, PatchNet, PointNetMW, VGG19Net, kernel_points
 
 
 def _permuted(cloud: PointCloud, perm: torch.Tensor) -> PointCloud:
@@ -30,22 +30,26 @@ def _rotz(angle: float, dtype=torch.float64) -> torch.Tensor:
 
 @pytest.fixture(scope="module")
 def local64():
-    return networks.load("local", seed=0).double()
+    return untrained("local", seed=0).double()
 
 
 @pytest.fixture(scope="module")
 def pointnet64():
-    return networks.load("pointnet-mw", seed=0).double()
+    return untrained("pointnet-mw", seed=0).double()
 
+
+
+def untrained(name: str, **kwargs):
+    """The network with its seeded random weights (``patch``: none), as most tests here want it."""
+    return networks.load(name, weights="none" if name == "patch" else "random", **kwargs)
 
 # ---------------------------------------------------------------------------- registry
 def test_registry_names():
     names = networks.available()
     assert names == sorted(names)
     assert {"local", "pointnet-mw", "patch"} <= set(names)
-    assert isinstance(networks.load("local"), LocalNet)
-    assert isinstance(networks.load("pointnet-mw"), PointNetMW)
-    assert isinstance(networks.load("patch"), PatchNet)
+    for name, cls in (("local", LocalNet), ("pointnet-mw", PointNetMW), ("patch", PatchNet), ("vgg19", VGG19Net)):
+        assert type(networks.load(name)) is cls
 
 
 def test_unknown_name_error():
@@ -56,24 +60,46 @@ def test_unknown_name_error():
 def test_trained_weights_error_message(monkeypatch, tmp_path):
     """Missing trained weights name the file and say how to make them (the package's weights
     folder is pointed at an empty folder, so weights trained there locally do not matter)."""
+    from pointstyle.errors import ConfigError, InputFileNotFoundError
+
     monkeypatch.setattr(networks, "_shipped_weights", lambda: tmp_path)
     for name in ("local", "pointnet-mw"):
-        with pytest.raises(ValueError, match=rf"no trained weights shipped for '{name}' \(.*{name}\.pt not found\)"
+        with pytest.raises(InputFileNotFoundError, match=rf"no trained weights shipped for '{name}' \(.*{name}\.pt not found\)"
                                              rf": train them with `pointstyle networks train {name}`"):
             networks.load(name, weights="trained")
-    with pytest.raises(ValueError, match=r"network 'patch' has no weights"):
+    with pytest.raises(ConfigError, match=r"network 'patch' cannot have weights='trained': it takes 'none'"):
         networks.load("patch", weights="trained")
-    with pytest.raises(ValueError, match=r"weights must be 'random' or 'trained', got 'imagenet'"):
+    with pytest.raises(ConfigError, match=r"weights must be one of 'pretrained', 'trained', 'random', 'none' or "
+                                          r"None, got 'imagenet'"):
         networks.load("local", weights="imagenet")
 
 
 @pytest.mark.parametrize("name", ["local", "pointnet-mw", "patch"])
 def test_loaded_networks_are_frozen_eval_modules(name):
-    net = networks.load(name)
-    assert not net.training
-    assert all(not p.requires_grad for p in net.parameters())
-    assert net.init in ("random", "none")
-    assert list(net.taps)
+    for net in (untrained(name), networks.load(name)):
+        assert not net.training
+        assert all(not p.requires_grad for p in net.parameters())
+        assert list(net.taps)
+
+
+def test_one_weights_vocabulary_each_value_what_it_says():
+    """None is each network's default; a value a network cannot honour is a ConfigError naming what it takes."""
+    from pointstyle.errors import ConfigError
+
+    assert {n: networks.default_weights(n) for n in networks.available()} == {
+        "local": "trained", "patch": "none", "pointnet-mw": "trained", "vgg19": "pretrained"}
+    for name in networks.available():
+        net = networks.load(name)
+        assert net.init == networks.default_weights(name)
+        assert (net.weights_sha256 is None) == (net.init == "none")
+        for w in networks.WEIGHTS:
+            if w in networks.weights_options(name):
+                continue
+            with pytest.raises(ConfigError, match=rf"network '{name}' cannot have weights='{w}': it takes"):
+                networks.load(name, weights=w)
+    random = networks.load("local", weights="random")
+    assert random.init == "random" and random.weights_sha256 is None
+    assert networks.trainable() == ["local", "pointnet-mw"]
 
 
 def test_bad_architecture_arguments():
@@ -85,7 +111,7 @@ def test_bad_architecture_arguments():
 
 # ---------------------------------------------------------------------------- shapes
 def test_local_tap_shapes(sphere):
-    net = networks.load("local")
+    net = untrained("local")
     nb = net.prepare(sphere)
     out = net(sphere.xyz, sphere.normals, sphere.rgb, nb)
     assert list(out) == list(net.taps) == ["conv1", "conv2", "conv3", "conv4", "conv5"]
@@ -100,20 +126,20 @@ def test_local_tap_shapes(sphere):
 
 
 def test_local_custom_channels(sphere):
-    net = networks.load("local", channels=(8, 4))
+    net = untrained("local", channels=(8, 4))
     out = net(sphere.xyz, sphere.normals, sphere.rgb, net.prepare(sphere))
     assert out["conv1"].shape == (len(sphere), 8) and out["conv2"].shape[1] == 4
     assert net.default_layers == ("conv1", "conv2")
 
 
 def test_local_needs_neighbourhoods(sphere):
-    net = networks.load("local")
+    net = untrained("local")
     with pytest.raises(ValueError, match="nbh is required"):
         net(sphere.xyz, sphere.normals, sphere.rgb)
 
 
 def test_pointnet_tap_shapes(sphere):
-    net = networks.load("pointnet-mw")
+    net = untrained("pointnet-mw")
     out = net(sphere.xyz, sphere.normals, sphere.rgb)
     expect = {"conv1": 64, "conv2": 64, "conv3": 64, "conv4": 128, "conv5": 1024}
     assert list(out) == ["conv1", "conv2", "conv3", "conv4", "conv5", "global"]
@@ -124,7 +150,7 @@ def test_pointnet_tap_shapes(sphere):
 
 
 def test_patch_tap_shapes(sphere):
-    net = networks.load("patch")
+    net = untrained("patch")
     nb = net.prepare(sphere)
     out = net(sphere.xyz, sphere.normals, sphere.rgb, nb)
     p = kernel_points().shape[0]
@@ -142,7 +168,7 @@ def test_kernel_points_layout():
 
 def test_tangent_conv_reference(sphere64):
     """A TangentConv layer against a per-point loop over its definition."""
-    net = networks.load("local", channels=(5,)).double()
+    net = untrained("local", channels=(5,)).double()
     layer = net.layers[0]
     nb = net.prepare(sphere64)
     w = layer.kernel_weights(sphere64.xyz, nb)
@@ -169,7 +195,7 @@ def test_tangent_conv_reference(sphere64):
 # ---------------------------------------------------------------------------- determinism, dtypes
 @pytest.mark.parametrize("name", ["local", "pointnet-mw"])
 def test_determinism_by_seed(name):
-    a, b, c = networks.load(name, seed=3), networks.load(name, seed=3), networks.load(name, seed=4)
+    a, b, c = untrained(name, seed=3), untrained(name, seed=3), untrained(name, seed=4)
     sa, sb, sc = a.state_dict(), b.state_dict(), c.state_dict()
     weights = [k for k in sa if k.endswith("weight")]
     assert weights
@@ -179,7 +205,7 @@ def test_determinism_by_seed(name):
 
 
 def test_forward_is_deterministic(sphere):
-    net = networks.load("local")
+    net = untrained("local")
     nb = net.prepare(sphere)
     a = net(sphere.xyz, sphere.normals, sphere.rgb, nb)
     b = net(sphere.xyz, sphere.normals, sphere.rgb, net.prepare(sphere))
@@ -189,8 +215,8 @@ def test_forward_is_deterministic(sphere):
 
 @pytest.mark.parametrize("name", ["local", "pointnet-mw", "patch"])
 def test_float64_forward(name, sphere, sphere64):
-    net = networks.load(name)
-    net64 = networks.load(name).double()
+    net = untrained(name)
+    net64 = untrained(name).double()
     nb64 = net64.prepare(sphere64)
     out64 = net64(sphere64.xyz, sphere64.normals, sphere64.rgb, nb64)
     out32 = net(sphere.xyz, sphere.normals, sphere.rgb, net.prepare(sphere))
@@ -204,7 +230,7 @@ def test_float64_forward(name, sphere, sphere64):
 
 
 def test_local_gradcheck_through_colours(sphere64):
-    net = networks.load("local", channels=(4, 3)).double()
+    net = untrained("local", channels=(4, 3)).double()
     cloud = PointCloud(sphere64.xyz[:60], sphere64.normals[:60], sphere64.rgb[:60])
     nb = net.prepare(cloud)
     w = net.kernel_weights_all(cloud.xyz, nb)
@@ -251,7 +277,7 @@ def test_pointnet_per_point_taps_equivariant_and_global_invariant(pointnet64, sp
 @settings(max_examples=4, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1))
 def test_patch_level0_permutation_equivariant(sphere64, seed):
-    net = networks.load("patch").double()
+    net = untrained("patch").double()
     perm = torch.randperm(len(sphere64), generator=torch.Generator().manual_seed(seed))
     c2 = _permuted(sphere64, perm)
     a = net(sphere64.xyz, sphere64.normals, sphere64.rgb, net.prepare(sphere64))
@@ -281,7 +307,7 @@ def test_local_features_see_orientation(plane_factory):
     y = c.xyz[:, 1] / c.xyz[:, 1].max()
     vertical = (torch.sin(x * 30) > 0).double()[:, None].expand(-1, 3).contiguous()
     horizontal = (torch.sin(y * 30) > 0).double()[:, None].expand(-1, 3).contiguous()
-    net = networks.load("local").double()
+    net = untrained("local").double()
     nb = net.prepare(c)
     fa = net(c.xyz, c.normals, vertical, nb)["conv1"]
     fb = net(c.xyz, c.normals, horizontal, nb)["conv1"]

@@ -240,11 +240,38 @@ def test_bad_run_settings_raise_naming_the_field(field, value, sphere, style_ima
 
 
 def test_weights_default_per_network():
-    assert StyleConfig(network="patch").resolved_weights() == "random"  # nothing to train: recorded "none"
+    from pointstyle.errors import ConfigError
+
+    assert StyleConfig(network="patch").resolved_weights() == "none"  # nothing to learn
     assert StyleConfig(network="pointnet-mw").resolved_weights() == "trained"
+    assert StyleConfig().resolved_weights(image_style=True) == "pretrained"  # vgg19 for an image style
+    assert StyleConfig().resolved_weights(image_style=False) == "trained"  # local for a cloud style
     assert StyleConfig(weights="random").resolved_weights() == "random"
-    with pytest.raises(ValueError, match="weights must be"):
-        StyleConfig(weights="pretrained")
+    with pytest.raises(ConfigError, match="weights must be one of None, 'pretrained', 'trained', 'random', 'none'"):
+        StyleConfig(weights="imagenet")
+    for network, weights in (("vgg19", "trained"), ("patch", "random"), ("local", "pretrained"),
+                             ("pointnet-mw", "none")):
+        with pytest.raises(ConfigError, match=rf"network '{network}' cannot have weights='{weights}'"):
+            StyleConfig(network=network, weights=weights)
+
+
+def test_random_vgg19_is_random_and_seeded(sphere, style_image):
+    """weights="random" with the default network really gives seeded random weights: another result than the
+    pretrained one (it was the pretrained one, byte for byte, before), the same for the same network_seed."""
+    run = dict(steps=3, progress=False, network="vgg19")
+    pretrained = stylize(sphere, style_image, **run)
+    random = stylize(sphere, style_image, weights="random", **run)
+    again = stylize(sphere, style_image, weights="random", **run)
+    other = stylize(sphere, style_image, weights="random", network_seed=1, **run)
+    assert pretrained.info["network_init"] == "pretrained" and random.info["network_init"] == "random"
+    assert random.info["weights_sha256"] is None and len(pretrained.info["weights_sha256"]) == 64
+    assert random.info["network_config"]["weights"] == "random (He normal, seed 0)"
+    assert not torch.equal(random.cloud.rgb, pretrained.cloud.rgb)
+    assert torch.equal(random.cloud.rgb, again.cloud.rgb)
+    assert not torch.equal(random.cloud.rgb, other.cloud.rgb)
+    # and the default with no network named (an image style: vgg19) takes the same random weights
+    assert torch.equal(stylize(sphere, style_image, weights="random", steps=3, progress=False).cloud.rgb,
+                       random.cloud.rgb)
 
 
 def test_network_options_reach_the_architecture(sphere, style_image):
@@ -259,13 +286,15 @@ def test_network_options_reach_the_architecture(sphere, style_image):
 
 
 def test_missing_trained_weights_are_refused(sphere, style_image, monkeypatch, tmp_path):
+    from pointstyle.errors import ConfigError, InputFileNotFoundError
+
     monkeypatch.setattr(networks, "_shipped_weights", lambda: tmp_path)  # no weights there
-    with pytest.raises(ValueError, match=r"no trained weights shipped for 'local' .*local\.pt not found.*"
-                                         r"pointstyle networks train local"):
+    with pytest.raises(InputFileNotFoundError, match=r"no trained weights shipped for 'local' .*local\.pt not "
+                                                     r"found.*pointstyle networks train local"):
         stylize(sphere, style_image, steps=1, progress=False, network="local", weights="trained")
-    with pytest.raises(ValueError, match=r"no trained weights shipped for 'local'"):
+    with pytest.raises(InputFileNotFoundError, match=r"no trained weights shipped for 'local'"):
         stylize(sphere, sphere, steps=1, progress=False)  # a cloud style's default network is the trained local one
-    with pytest.raises(ValueError, match="'patch' has no weights"):
+    with pytest.raises(ConfigError, match="network 'patch' cannot have weights='trained': it takes 'none'"):
         stylize(sphere, style_image, steps=1, progress=False, network="patch", weights="trained")
 
 

@@ -17,6 +17,7 @@ import pytest
 import torch
 
 from pointstyle import networks, stylize
+from pointstyle.errors import ConfigError
 from pointstyle.apps.cli import main
 from pointstyle.networks import data as D
 from pointstyle.networks.evaluate import evaluate
@@ -291,7 +292,7 @@ def test_corrupt_and_missing_weights_name_the_file(trained, tmp_path):
         networks.load("local", weights="trained", weights_dir=bad)
     with pytest.raises(ValueError, match="no trained weights shipped for 'pointnet-mw'"):
         networks.load("pointnet-mw", weights="trained", weights_dir=src)
-    with pytest.raises(ValueError, match="'patch' has no weights"):
+    with pytest.raises(ConfigError, match="network 'patch' cannot have weights='trained'"):
         networks.load("patch", weights="trained", weights_dir=src)
 
 

@@ -46,7 +46,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from .. import methods
-from ..errors import NonFiniteError
+from ..errors import ConfigError, NonFiniteError, OutputError
 
 __all__ = ["METHODS", "SUITES", "Suite", "classify", "run_suite", "pareto_front",
            "machine_info", "peak_rss_gib"]
@@ -299,16 +299,16 @@ def run_suite(suite: str | Suite, out: str | os.PathLike, *, only: Sequence[str]
     """
     bad = [e for e in only if e not in EXPERIMENTS]
     if bad or not only:
-        raise ValueError(f"--only must name some of {', '.join(EXPERIMENTS)}, got {list(only)}")
+        raise ConfigError(f"--only must name some of {', '.join(EXPERIMENTS)}, got {list(only)}")
     if isinstance(suite, str):
         if suite not in SUITES:
-            raise ValueError(f"--suite must be one of {', '.join(SUITES)}, got {suite!r}")
+            raise ConfigError(f"--suite must be one of {', '.join(SUITES)}, got {suite!r}")
         name, suite = suite, SUITES[suite]
     else:
         name = "custom"
     out = Path(out)
     if out.exists() and not out.is_dir():
-        raise NotADirectoryError(f"{out}: exists and is not a folder")
+        raise OutputError(f"{out}: exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
     specs = {k: v for k, v in _specs(suite).items() if k in only}
     summary: dict[str, Any] = {}

@@ -22,22 +22,17 @@ Exit status and what is printed:
 
 - ``0``: done.
 - ``2``, one line ``pointstyle: error: ...``: the input or the request is wrong
-  and the user can fix it. That is every :class:`~pointstyle.errors.PointstyleError`
+  and the user can fix it: every :class:`~pointstyle.errors.PointstyleError`
   (pointstyle's own, raised on purpose with a message naming the file or
-  option), and also the built-in ``OSError`` (disk full, permission denied:
-  the machine, not the code), ``ValueError`` and ``TypeError``: the
-  dependencies (open3d, trimesh, pillow, numpy) raise those on bad user files
-  that pointstyle's own checks do not foresee, and a traceback would bury what
-  the user needs to read. Since pointstyle's own errors are all
-  ``PointstyleError`` now, a bare built-in one may also be a bug:
-  ``POINTSTYLE_TRACEBACK=1`` prints where any error came from.
-  ``MemoryError`` is reported the same way (the user can ask for fewer points).
-  argparse's usage errors exit 2 too. Ctrl-C exits 2 with one line; nothing
-  half-written is left.
+  option; files the dependencies cannot parse, and outputs the disk refuses,
+  are raised as such). ``POINTSTYLE_TRACEBACK=1`` also prints where it came
+  from. argparse's usage errors exit 2 too. Ctrl-C exits 2 with one line;
+  nothing half-written is left.
 - ``1``, the traceback and ``this is a bug in pointstyle; please report it``:
-  anything else (``RuntimeError``, ``AttributeError``, ``KeyError``, ...). These
-  are never raised on purpose for a bad input, so hiding them behind one line
-  would hide bugs.
+  anything else (a bare ``ValueError``, ``TypeError``, ``OSError``,
+  ``RuntimeError``, ...): pointstyle raises none of these on purpose, so one
+  reaching here is a bug, and hiding it behind one line would hide it. A
+  ``MemoryError`` prints its traceback and a line suggesting fewer points.
 """
 
 from __future__ import annotations
@@ -102,6 +97,8 @@ def _config_from_args(args: argparse.Namespace):
     if args.style_scale is not None:
         kw["style_scale"] = args.style_scale
     if getattr(args, "random_weights", False):
+        if getattr(args, "weights", None) not in (None, "random"):
+            raise ConfigError(f"--random-weights is --weights random; it contradicts --weights {args.weights}")
         kw["weights"] = "random"
     for name in ("network", "style_loss", "optimizer", "weights", "weights_dir"):
         v = getattr(args, name, None)
@@ -391,12 +388,14 @@ def _add_style_options(p: argparse.ArgumentParser, steps_default: int) -> None:
     p.add_argument("--network", default=None, metavar="NAME",
                    help=f"pointstyle's feature network: {', '.join(networks.available())} (default vgg19 for an "
                         "image style, local for a cloud style, patch with --offsets)")
-    p.add_argument("--weights", default=None, choices=["random", "trained"],
-                   help="the network's weights: trained (default where the network has them) or seeded random")
+    p.add_argument("--weights", default=None, choices=list(networks.WEIGHTS),
+                   help="the network's weights: pretrained (vgg19's, the default there), trained (the library's: "
+                        "local, pointnet-mw, the default there), random (the same architecture, seeded: untrained, "
+                        "for ablations), none (patch, the default there)")
     p.add_argument("--weights-dir", dest="weights_dir", default=None,
                    help="folder of trained weights (from `pointstyle networks train NAME --out DIR`)")
     p.add_argument("--random-weights", dest="random_weights", action="store_true",
-                   help="the same architecture untrained (seeded random weights), for ablations")
+                   help="--weights random: the same architecture untrained (seeded random weights), for ablations")
     p.add_argument("--style-loss", dest="style_loss", default=None, metavar="LOSS",
                    help=f"loss between feature sets at each tap: {', '.join(LOSSES)} (default: the network's own, "
                         "gram for vgg19, swd for the point networks)")
@@ -527,14 +526,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         if show_traceback:
             traceback.print_exc()
         return _fail(str(exc))
-    except MemoryError as exc:
-        if show_traceback:
-            traceback.print_exc()
-        return _fail(f"out of memory{': ' + str(exc) if str(exc) else ''} (try fewer --points or a smaller style)")
-    except (OSError, ValueError, TypeError) as exc:  # raised by the dependencies on bad user files
-        if show_traceback:
-            traceback.print_exc()
-        return _fail(str(exc) or type(exc).__name__)
+    except MemoryError:
+        traceback.print_exc()
+        print("pointstyle: out of memory (try fewer --points or a smaller style)", file=sys.stderr)
+        return 1
     except Exception:
         traceback.print_exc()
         print(f"pointstyle: {BUG_LINE}", file=sys.stderr)

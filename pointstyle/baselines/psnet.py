@@ -40,7 +40,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import asdict, dataclass
-from typing import Any, Sequence
+from typing import Any, Optional, Sequence
 
 import numpy as np
 import torch
@@ -228,7 +228,6 @@ def psnet_transfer(
         f_style = net.colour_features(s.rgb, 1)[0]
         f_content = net.colour_features(content.rgb, 1)[0]
     colour = (content.rgb * 2.0 - 1.0).clone().requires_grad_(True)  # PSNet's colour variable, in [-1, 1]
-    opt = torch.optim.Adam([colour], lr=lr)
 
     def terms() -> dict[str, torch.Tensor]:
         f = net.color(colour, 1)[0][0]

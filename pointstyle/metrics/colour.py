@@ -36,6 +36,7 @@ from scipy.spatial import cKDTree
 
 from ..cloud import PointCloud
 from . import _checks as chk
+from ..errors import InputError
 from ._checks import ArrayLike
 
 __all__ = ["lab", "palette_distance", "variogram", "pattern_distance", "local_statistics", "texture_distance",
@@ -59,7 +60,7 @@ def lab(rgb: ArrayLike) -> Union[np.ndarray, torch.Tensor]:
         (no gradient); anything else gives a float64 numpy array.
 
     Raises:
-        ValueError: ``rgb`` is not ``(N, 3)``, is empty, not finite or outside ``[0, 1]``.
+        InputError: ``rgb`` is not ``(N, 3)``, is empty, not finite (NonFiniteError) or outside ``[0, 1]``.
     """
     out = chk.lab_array(chk.colours("rgb", rgb))
     if isinstance(rgb, torch.Tensor):
@@ -139,7 +140,7 @@ def palette_distance(
         The distance, a non-negative float (0 for identical sets; symmetric).
 
     Raises:
-        ValueError: a set is not ``(N, 3)``, is empty, or lies outside ``[0, 1]``;
+        InputError: a set is not ``(N, 3)``, is empty, or lies outside ``[0, 1]``;
             ``projections`` or ``max_points`` is below 1.
     """
     a = chk.colours("a_rgb", a_rgb)
@@ -207,13 +208,13 @@ def variogram(
         pairs exist.
 
     Raises:
-        ValueError: bad shapes, fewer than 2 points, colours outside ``[0, 1]``,
+        InputError: bad shapes, fewer than 2 points, colours outside ``[0, 1]``,
             non-positive lags or unit.
     """
     x = chk.points("xyz", xyz, min_points=2)
     c = chk.colours("rgb", rgb)
     if c.shape[0] != x.shape[0]:
-        raise ValueError(f"rgb must have shape ({x.shape[0]}, 3) to match xyz, got {tuple(c.shape)}")
+        raise InputError(f"rgb must have shape ({x.shape[0]}, 3) to match xyz, got {tuple(c.shape)}")
     lag = chk.lags(lags)
     unit = chk.positive("unit", unit)
     anchors = chk.count("anchors", anchors)
@@ -357,7 +358,7 @@ def local_statistics(
     x = chk.points("xyz", xyz)
     c = chk.colours("rgb", rgb)
     if c.shape[0] != x.shape[0]:
-        raise ValueError(f"rgb must have shape ({x.shape[0]}, 3) to match xyz, got {tuple(c.shape)}")
+        raise InputError(f"rgb must have shape ({x.shape[0]}, 3) to match xyz, got {tuple(c.shape)}")
     radius = chk.positive("radius", radius)
     anchors = chk.count("anchors", anchors)
     colour = chk.lab_array(c)
@@ -435,7 +436,7 @@ def neighbour_difference(xyz: ArrayLike, rgb: ArrayLike, *, k: int = 8) -> np.nd
     x = chk.points("xyz", xyz, min_points=2)
     c = chk.colours("rgb", rgb)
     if c.shape[0] != x.shape[0]:
-        raise ValueError(f"rgb must have shape ({x.shape[0]}, 3) to match xyz, got {tuple(c.shape)}")
+        raise InputError(f"rgb must have shape ({x.shape[0]}, 3) to match xyz, got {tuple(c.shape)}")
     k = min(chk.count("k", k), len(x) - 1)
     colour = chk.lab_array(c)
     _, nbr = cKDTree(x).query(x, k=k + 1)

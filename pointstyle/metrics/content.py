@@ -10,6 +10,7 @@ from scipy.spatial import cKDTree
 
 from ..cloud import PointCloud
 from . import _checks as chk
+from ..errors import InputError
 
 __all__ = ["content_preservation"]
 
@@ -40,7 +41,7 @@ def content_preservation(content: PointCloud, result: PointCloud, *, k: int = 16
     content = chk.cloud("content", content)
     result = chk.cloud("result", result)
     if len(result) != len(content):
-        raise ValueError(f"result has {len(result)} points, content {len(content)}: they must correspond")
+        raise InputError(f"result has {len(result)} points, content {len(content)}: they must correspond")
     lc = chk.lab_array(chk.colours("content.rgb", content.rgb))[:, 0]
     lr = chk.lab_array(chk.colours("result.rgb", result.rgb))[:, 0]
     corr = float(np.corrcoef(lc, lr)[0, 1]) if lc.std() > 1e-9 and lr.std() > 1e-9 else float("nan")

@@ -18,6 +18,7 @@ from scipy.spatial import cKDTree
 
 from ..cloud import PointCloud
 from . import _checks as chk
+from ..errors import InputError
 from ._checks import ArrayLike
 from .colour import neighbour_difference
 
@@ -41,7 +42,7 @@ def seam_ratio(cloud: PointCloud, band: ArrayLike, *, k: int = 8) -> float:
     cloud = chk.cloud("cloud", cloud)
     mask = chk.to_numpy("band", band).astype(bool).reshape(-1)
     if mask.shape[0] != cloud.xyz.shape[0]:
-        raise ValueError(f"band must have {cloud.xyz.shape[0]} entries (one per point), got {mask.shape[0]}")
+        raise InputError(f"band must have {cloud.xyz.shape[0]} entries (one per point), got {mask.shape[0]}")
     if not mask.any() or mask.all():
         return float("nan")
     d = neighbour_difference(cloud.xyz, cloud.rgb, k=k)
@@ -96,7 +97,7 @@ def cut_ratio(cloud: PointCloud, side: ArrayLike, control: Union[ArrayLike, Sequ
     for name, arr in [("side", side_arr)] + [("control", c) for c in controls]:
         arr = arr.reshape(-1)
         if arr.shape[0] != n:
-            raise ValueError(f"{name} must have {n} entries (one per point), got {arr.shape[0]}")
+            raise InputError(f"{name} must have {n} entries (one per point), got {arr.shape[0]}")
         labels.append(arr.astype(np.int64))
     x = chk.points("xyz", cloud.xyz, min_points=2)
     colour = chk.lab_array(chk.colours("rgb", cloud.rgb))

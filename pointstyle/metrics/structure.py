@@ -63,6 +63,7 @@ from scipy.spatial import cKDTree
 
 from ..cloud import PointCloud
 from . import _checks as chk
+from ..errors import InputError
 
 __all__ = ["surface_patches", "patch_sets", "patch_distance", "structure_distance", "STRUCTURE_SCALES"]
 
@@ -283,7 +284,7 @@ def patch_distance(a: Sequence[np.ndarray], b: Sequence[np.ndarray]) -> list[flo
     """Per scale, the bidirectional nearest-neighbour distance of two patch sets (:func:`patch_sets`),
     RMS Lab per cell; ``nan`` at a scale where either set is empty."""
     if len(a) != len(b):
-        raise ValueError(f"patch sets of {len(a)} and {len(b)} scales cannot be compared")
+        raise InputError(f"patch sets of {len(a)} and {len(b)} scales cannot be compared")
     values = []
     for pa, pb in zip(a, b):
         if len(pa) == 0 or len(pb) == 0:

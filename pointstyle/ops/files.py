@@ -16,7 +16,7 @@ import tempfile
 from pathlib import Path
 from typing import Any, Callable, Iterator, Optional, Sequence, Union
 
-from ..errors import OutputError, OutputExistsError, OutputFolderNotFoundError, OutputFormatError
+from ..errors import OutputError, OutputExistsError, OutputFolderNotFoundError, OutputFormatError, PointstyleError
 
 __all__ = ["check_output", "check_outputs", "check_folder", "atomic_write", "write_json", "write_text",
            "write_with"]
@@ -111,14 +111,18 @@ def atomic_write(path: PathLike, *, force: bool = False, exts: Optional[Sequence
 
     The temporary file has the target's extension (writers such as open3d pick
     the format from it) and the usual file mode. On any exception, including
-    ``KeyboardInterrupt``, it is removed and ``path`` is untouched.
+    ``KeyboardInterrupt``, it is removed and ``path`` is untouched. An ``OSError`` while
+    writing (a full disk) is raised as :class:`~pointstyle.errors.OutputError` naming ``path``.
 
     >>> with atomic_write("out.ply") as tmp:       # doctest: +SKIP
     ...     write_something(tmp)
     """
     p = check_output(path, force=force, exts=exts, what=what)
     folder = p.parent if str(p.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.stem}.", suffix=p.suffix, dir=folder)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{p.stem}.", suffix=p.suffix, dir=folder)
+    except OSError as exc:
+        raise OutputError(f"{what} {p}: cannot be written ({exc.strerror or exc})") from exc
     os.close(fd)
     try:
         yield Path(tmp)
@@ -128,6 +132,10 @@ def atomic_write(path: PathLike, *, force: bool = False, exts: Optional[Sequence
         if p.exists() and not force:  # appeared while we worked
             raise OutputExistsError(f"{what} {p}: exists already (pass force=True / --force to overwrite)")
         os.replace(tmp, p)
+    except OSError as exc:  # the disk, not the code (full, gone, permissions changed): an OutputError
+        if isinstance(exc, PointstyleError):
+            raise
+        raise OutputError(f"{what} {p}: cannot be written ({exc.strerror or exc})") from exc
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)

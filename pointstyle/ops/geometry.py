@@ -14,7 +14,7 @@ import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
-from ..errors import ConfigError
+from ..errors import ConfigError, InputError
 
 __all__ = [
     "estimate_normals",
@@ -49,7 +49,7 @@ def estimate_normals(xyz: np.ndarray, k: int = 16) -> np.ndarray:
     xyz = np.asarray(xyz, dtype=np.float64)
     n = len(xyz)
     if n < 3:
-        raise ValueError(f"cannot estimate normals from {n} point(s): at least 3 are needed (or pass normals)")
+        raise InputError(f"cannot estimate normals from {n} point(s): at least 3 are needed (or pass normals)")
     xyz = xyz - xyz.mean(0)  # PCA far from the origin loses precision (normals wrong at an offset of 1e9)
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(xyz))
     kk = int(min(k, n))
@@ -103,7 +103,7 @@ def point_spacing(xyz: np.ndarray | torch.Tensor, k: int = 16) -> float:
     """
     x = xyz.detach().cpu().numpy() if isinstance(xyz, torch.Tensor) else np.asarray(xyz)
     if len(x) < 2:
-        raise ValueError(f"point spacing needs at least 2 points, got {len(x)}")
+        raise InputError(f"point spacing needs at least 2 points, got {len(x)}")
     kk = int(min(k, len(x) - 1))
     # the median density of a large cloud is well estimated around a seeded subset of its points
     q = x if len(x) <= _SPACING_QUERIES else x[np.random.default_rng(0).choice(len(x), _SPACING_QUERIES, replace=False)]
@@ -111,7 +111,7 @@ def point_spacing(xyz: np.ndarray | torch.Tensor, k: int = 16) -> float:
     dk = d[:, kk]
     positive = dk[dk > 0]
     if len(positive) == 0:
-        raise ValueError("all points coincide: the point spacing is zero")
+        raise InputError("all points coincide: the point spacing is zero")
     return float(np.median(positive) * np.sqrt(np.pi / kk))
 
 
@@ -188,7 +188,7 @@ def knn(query: np.ndarray, points: np.ndarray, k: int, *, exclude_self: bool = F
     """
     n_avail = len(points) - (1 if exclude_self else 0)
     if k > n_avail:
-        raise ValueError(f"k={k} neighbours requested but the cloud has only {n_avail} other point(s)")
+        raise InputError(f"k={k} neighbours requested but the cloud has only {n_avail} other point(s)")
     kk = k + (1 if exclude_self else 0)
     d, i = cKDTree(points).query(query, k=kk, workers=-1)
     if kk == 1:
@@ -208,7 +208,7 @@ def normalise(xyz: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tens
     centre = (lo + hi) / 2
     scale = (hi - lo).norm()
     if float(scale) <= 0:
-        raise ValueError("cloud has zero extent: all points coincide")
+        raise InputError("cloud has zero extent: all points coincide")
     return (xyz - centre) / scale, centre, scale
 
 
@@ -337,7 +337,7 @@ def build_neighbourhoods(
         up: see :func:`tangent_field`; default :func:`default_up`.
 
     Raises:
-        ValueError: if the cloud has fewer than ``k`` points.
+        InputError: if the cloud has fewer than ``k`` points.
     """
     x = xyz.detach().cpu().double().numpy()
     if up is None:
@@ -345,7 +345,7 @@ def build_neighbourhoods(
     nrm = normals.detach().cpu().double().numpy()
     n = len(x)
     if n < k:
-        raise ValueError(f"the cloud has {n} point(s), fewer than the k={k} neighbours the network needs")
+        raise InputError(f"the cloud has {n} point(s), fewer than the k={k} neighbours the network needs")
     h = point_spacing(x) if spacing is None else float(spacing)
     top = max(max(a, b) for a, b in pairs) if pairs else 0
     sel = [np.arange(n)]
