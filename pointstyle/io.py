@@ -103,12 +103,10 @@ def _ply_header(path: Path) -> tuple[str, list[tuple[str, int, list[tuple[str, O
         if len(parts) >= 2 and parts[0] == "format":
             fmt = parts[1]
         elif parts and parts[0] == "element":
-            try:
-                if len(parts) != 3 or int(parts[2]) < 0:
-                    raise ValueError
-                elements.append((parts[1], int(parts[2]), []))
-            except ValueError:
-                raise FileFormatError(f"{path}: malformed PLY header line {line.strip()!r}") from None
+            count = int(parts[2]) if len(parts) == 3 and parts[2].isdigit() else -1
+            if count < 0:
+                raise FileFormatError(f"{path}: malformed PLY header line {line.strip()!r}")
+            elements.append((parts[1], count, []))
         elif len(parts) >= 3 and parts[0] == "property" and elements:
             elements[-1][2].append((parts[-1], None if parts[1] == "list" else parts[1]))
     if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):

@@ -8,8 +8,8 @@ tensors, with what every caller needs and should not rewrite:
 - non-finite losses or parameters: the last finite state is restored and the
   run ends with ``stop_reason="non-finite"``;
 - L-BFGS restarts: when the line search finds no decrease (at a kink of a ReLU
-  network) the step is undone and the optimiser's memory dropped; two failures
-  in a row end the run (``"plateau"``);
+  network) the step is undone and the optimiser's memory dropped; the third
+  failure in a row ends the run (``"plateau"``);
 - a ``refresh`` hook that may change the objective between steps (new random
   slices of a sliced Wasserstein loss); the optimiser then restarts;
 - Ctrl-C: the state after the last completed step is kept and the run ends with
@@ -165,7 +165,7 @@ def minimise(
             changed the objective (the optimiser then restarts, the last history
             entry is re-evaluated and the plateau window starts again).
         lbfgs_restarts: undo an L-BFGS step that did not decrease the loss and
-            restart from the gradient (two in a row end the run).
+            restart from the gradient (the third such step in a row ends the run).
         keep_best: on a non-finite loss, restore the lowest-loss state evaluated so
             far (line-search trials included) instead of the state before the
             failing step (for a single long L-BFGS run, ``steps=1``).

@@ -11,8 +11,9 @@ Each case is either
 and in both cases nothing in the working folder may be created, removed or
 changed (every file's bytes and mtime are compared before and after).
 
-Checks that belong to ``StyleConfig`` (steps, style_scale, names) assert only
-``ValueError`` and the field's name, so they keep passing when it moves.
+Every case names the exact :mod:`pointstyle.errors` class it expects (a bad
+setting is a ``ConfigError``, a bad output path an ``OutputError`` of its kind,
+and so on).
 """
 
 from __future__ import annotations
@@ -171,7 +172,8 @@ GARBAGE = b"\x00\x01\x02 this is not what the extension says \xff\xfe" * 4
 
 # -- CLI: bad input files
 cli("missing content", lambda d: transfer(d, "nothere.ply"), errors.InputFileNotFoundError, lambda d: ["nothere.ply"])
-cli("missing style", lambda d: transfer(d, style="nothere.png"), FileNotFoundError, lambda d: ["nothere.png"])
+cli("missing style", lambda d: transfer(d, style="nothere.png"), errors.InputFileNotFoundError,
+    lambda d: ["nothere.png"])
 cli("empty content ply", lambda d: (write("e.ply", b"")(d), transfer(d, "e.ply"))[1], errors.FileFormatError,
     lambda d: ["e.ply", "empty"])
 cli("empty style png", lambda d: (write("e.png", b"")(d), transfer(d, style="e.png"))[1], errors.FileFormatError,
@@ -195,24 +197,25 @@ cli("inf coordinates", lambda d: (_binary_ply_with_inf(d), transfer(d, "inf.ply"
 for n in (1, 2):
     cli(f"{n} point content", lambda d, n=n: (_ply_ascii(d / f"p{n}.ply", _sphere_rows(n)),
                                               transfer(d, f"p{n}.ply"))[1],
-        ValueError, lambda d, n=n: ["content", f"{n} point"])
+        errors.InputError, lambda d, n=n: ["content", f"{n} point"])
 cli("coincident content", lambda d: (_ply_ascii(d / "same.ply", [[1, 2, 3, 0, 0, 1]] * 50), transfer(d, "same.ply"))[1],
     errors.InputError, lambda d: ["same.ply", "coincide"])
 cli("coincident style", lambda d: (_ply_ascii(d / "same.ply", [[1, 2, 3, 0, 0, 1]] * 50),
                                    transfer(d, style="same.ply"))[1], errors.InputError,
     lambda d: ["same.ply", "coincide"])
 
-# -- CLI: bad options (StyleConfig's checks: ValueError naming the field)
+# -- CLI: bad options (StyleConfig's checks: a ConfigError naming the field)
 for v in ("0", "-1"):
-    cli(f"--steps {v}", lambda d, v=v: transfer(d)[:-3] + ["--steps", v, "--quiet"], ValueError, lambda d: ["steps"])
+    cli(f"--steps {v}", lambda d, v=v: transfer(d)[:-3] + ["--steps", v, "--quiet"], errors.ConfigError,
+        lambda d: ["steps"])
 for v in ("0", "-1", "inf", "nan"):
     cli(f"--style-scale {v}", lambda d, v=v: transfer(d, "content.ply", "style.png", "out/r.ply", "--style-scale", v),
-        ValueError, lambda d: ["style_scale"])
+        errors.ConfigError, lambda d: ["style_scale"])
 for opt, field_ in (("--network", "network"), ("--style-loss", "style_loss"), ("--optimizer", "optimizer"),
                     ("--method", "--method"), ("--layers", "layers")):
     cli(f"unknown {opt}", lambda d, opt=opt: transfer(d, "content.ply", "style.png", "out/r.ply", opt, "nope"),
-        ValueError, lambda d, f=field_: [f, "nope"] if f != "--method" else [f])
-cli("--points 0", lambda d: transfer(d, "content.ply", "style.png", "out/r.ply", "--points", "0"), ValueError,
+        errors.ConfigError, lambda d, f=field_: [f, "nope"] if f != "--method" else [f])
+cli("--points 0", lambda d: transfer(d, "content.ply", "style.png", "out/r.ply", "--points", "0"), errors.InputError,
     lambda d: ["points"])
 
 # -- CLI: bad outputs, refused before any input is read
@@ -224,21 +227,22 @@ cli("file as output folder", lambda d: transfer(d, output="afile/r.ply"), errors
     lambda d: ["--output", "afile", "not a folder"])
 cli("unwritable output folder", lambda d: transfer(d)[:3] + ["--output", str(_unwritable(d) / "r.ply"), "--steps", "1"],
     errors.OutputError, lambda d: ["--output", "not writable"])
-cli("missing output folder", lambda d: transfer(d, output="nowhere/r.ply"), FileNotFoundError,
+cli("missing output folder", lambda d: transfer(d, output="nowhere/r.ply"), errors.OutputFolderNotFoundError,
     lambda d: ["--output", "nowhere"])
-cli(".txt output", lambda d: transfer(d, output="out/r.txt"), ValueError, lambda d: ["--output", "r.txt", ".txt"])
-cli("existing output without --force", lambda d: transfer(d, output="existing.ply"), FileExistsError,
+cli(".txt output", lambda d: transfer(d, output="out/r.txt"), errors.OutputFormatError,
+    lambda d: ["--output", "r.txt", ".txt"])
+cli("existing output without --force", lambda d: transfer(d, output="existing.ply"), errors.OutputExistsError,
     lambda d: ["--output", "existing.ply", "--force"])
 cli("--render not png", lambda d: transfer(d, "content.ply", "style.png", "out/r.ply", "--render", str(d / "out/s.jpg")),
-    errors.OutputError, lambda d: ["--render", "s.jpg"])
+    errors.OutputFormatError, lambda d: ["--render", "s.jpg"])
 cli("--render into a file", lambda d: transfer(d, "content.ply", "style.png", "out/r.ply", "--render",
                                                str(d / "afile/s.png")), errors.OutputError, lambda d: ["--render", "afile"])
 cli("render --output jpg", lambda d: ["render", str(d / "content.ply"), "--output", str(d / "out/r.jpg")],
-    errors.OutputError, lambda d: ["--output", "r.jpg"])
+    errors.OutputFormatError, lambda d: ["--output", "r.jpg"])
 cli("render missing cloud", lambda d: ["render", str(d / "ghost.ply"), "--output", str(d / "out/r.png")],
-    FileNotFoundError, lambda d: ["ghost.ply"])
+    errors.InputFileNotFoundError, lambda d: ["ghost.ply"])
 cli("networks eval --json txt", lambda d: ["networks", "eval", "local", "--json", str(d / "out/r.txt"), "--quiet"],
-    errors.OutputError, lambda d: ["--json", "r.txt"])
+    errors.OutputFormatError, lambda d: ["--json", "r.txt"])
 cli("demo --out is a file", lambda d: ["demo", "--out", str(d / "afile"), "--steps", "1", "--quiet"],
     errors.OutputError, lambda d: ["--out", "afile"])
 
@@ -300,7 +304,7 @@ api("bare PointCloud from numpy", lambda d: (lambda: PointCloud(_OK, _UP, _UP)),
     lambda d: ["xyz", "float tensor"])
 
 
-# -- API: stylize (StyleConfig's checks assert ValueError and the field's name only)
+# -- API: stylize (StyleConfig's checks: a ConfigError naming the field)
 def _stylize(content=None, style=None, **kw):
     def make(d):
         c = pointstyle.load(d / "content.ply") if content is None else content(d)
@@ -310,14 +314,15 @@ def _stylize(content=None, style=None, **kw):
 
 
 for steps in (0, -3):
-    api(f"stylize steps={steps}", _stylize(steps=steps), ValueError, lambda d: ["steps"])
+    api(f"stylize steps={steps}", _stylize(steps=steps), errors.ConfigError, lambda d: ["steps"])
 for steps in (float("nan"), 2.5):
-    api(f"stylize steps={steps}", _stylize(steps=steps), ValueError, lambda d: ["steps"])
+    api(f"stylize steps={steps}", _stylize(steps=steps), errors.ConfigError, lambda d: ["steps"])
 for v in (0.0, -1.0, float("inf"), float("nan")):
-    api(f"stylize style_scale={v}", _stylize(style_scale=v), ValueError, lambda d: ["style_scale"])
+    api(f"stylize style_scale={v}", _stylize(style_scale=v), errors.ConfigError, lambda d: ["style_scale"])
 for name, value in (("network", "nope"), ("style_loss", "nope"), ("method", "nope"), ("layers", ["nope"])):
-    api(f"stylize unknown {name}", _stylize(**{name: value}), ValueError, lambda d, n=name: [n, "nope"])
-api("stylize 2-point content", _stylize(content=lambda d: PointCloud.create(_OK[:2], _UP[:2])), ValueError,
+    api(f"stylize unknown {name}", _stylize(**{name: value}), errors.ConfigError,
+        lambda d, n=name: [n, "nope"])
+api("stylize 2-point content", _stylize(content=lambda d: PointCloud.create(_OK[:2], _UP[:2])), errors.InputError,
     lambda d: ["content", "2 point"])
 api("stylize coincident content", _stylize(content=lambda d: PointCloud.create(np.ones((30, 3)), np.tile(_UP[:1], (30, 1)))),
     errors.InputError, lambda d: ["content", "coincide"])
@@ -451,12 +456,13 @@ def test_bad_input(case: Case, d, capsys, monkeypatch):
         last = err.rstrip("\n").splitlines()[-1]
         assert last.startswith("pointstyle: error: "), err
         cls = _cli_error_class(err)
-        assert issubclass(cls, case.exc), f"{cls.__name__} is not a {case.exc.__name__}: {last}"
+        assert cls is case.exc, f"{cls.__name__} is not {case.exc.__name__}: {last}"
         for name in case.names(d):
             assert name in last, f"{name!r} not named in {last!r}"
     elif case.kind == "api":
         with pytest.raises(case.exc) as info:
             made()
+        assert type(info.value) is case.exc, f"{type(info.value).__name__} is not {case.exc.__name__}"
         for name in case.names(d):
             assert name in str(info.value), f"{name!r} not named in {str(info.value)!r}"
     else:

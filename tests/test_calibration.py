@@ -13,6 +13,7 @@ from pointstyle.data import calibration as cal
 from pointstyle.metrics import evaluate, structure_distance
 from pointstyle.metrics.structure import patch_distance, patch_sets, surface_patches
 from pointstyle.prepare import prepare_style, sampling_regularity
+from pointstyle.errors import InputError, InputTypeError
 
 POINTS = 4000
 
@@ -86,9 +87,9 @@ def test_patch_sets_and_patch_distance_agree_with_structure_distance(torus_strip
     assert len(pa) == 3 and all(p.shape[1:] == (6, 6, 3) for p in pa)
     assert np.mean(patch_distance(pa, pb)) == pytest.approx(
         structure_distance(corpus["ideal"], laid, result_unit=h, style_unit=h, anchors=300))
-    with pytest.raises(ValueError):
+    with pytest.raises(InputError):
         patch_distance(pa, pb[:2])
-    with pytest.raises(TypeError):
+    with pytest.raises(InputTypeError):
         structure_distance(corpus["ideal"].rgb, laid)
 
 

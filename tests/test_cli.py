@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
 from PIL import Image
 
 from pointstyle import PointCloud, load, networks, save
@@ -84,7 +83,11 @@ def test_transfer_with_offsets(tmp_path, inputs, sphere):
                "--offsets"])
     assert rc == 0
     res = load(tmp_path / "r.ply")
-    assert torch.isfinite(res.xyz).all() and len(res) == len(sphere)
+    assert len(res) == len(sphere)
+    moved = (res.xyz.double() - load(content).xyz.double()).norm(dim=1)
+    assert float(moved.max()) > 0  # --offsets moved the points
+    summary = json.loads((tmp_path / "r.json").read_text())
+    assert summary["config"]["offsets"] is True and summary["config"]["network"] == "patch"
 
 
 def test_transfer_refuses_to_overwrite_without_force(tmp_path, inputs, capsys):
@@ -274,7 +277,6 @@ def no_work(monkeypatch):
 
     monkeypatch.setattr(importlib.import_module("pointstyle.stylize"), "stylize", boom)
     monkeypatch.setattr(pointstyle.io, "load", boom)
-
 
 
 @pytest.mark.parametrize("case", ["dir", "dir_force", "file_as_folder", "txt", "no_ext", "render_jpg", "unwritable",

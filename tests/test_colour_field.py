@@ -8,6 +8,7 @@ import torch
 
 from pointstyle.colour_field import ColourField
 from pointstyle.ops.geometry import grid_subsample, point_spacing
+from pointstyle.errors import ConfigError
 
 
 def _field(cloud, levels=(0, 1, 2, 3), k=4):
@@ -85,9 +86,9 @@ def test_n_free_count(sphere):
 
 
 def test_levels_validation(sphere):
-    with pytest.raises(ValueError, match="levels"):
+    with pytest.raises(ConfigError, match="levels"):
         ColourField(sphere.xyz, sphere.rgb, 0.1, ())
-    with pytest.raises(ValueError, match="non-negative"):
+    with pytest.raises(ConfigError, match="non-negative"):
         ColourField(sphere.xyz, sphere.rgb, 0.1, (0, -1))
 
 

@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 
 from pointstyle import PointCloud
 from pointstyle.ops import geometry as G
+from pointstyle.errors import InputError
 
 
 def _brute_knn(q: np.ndarray, p: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
@@ -56,9 +57,9 @@ def test_point_spacing_of_a_random_sample_is_sqrt_area_per_point(shape, n):
 
 
 def test_point_spacing_errors():
-    with pytest.raises(ValueError, match="at least 2 points"):
+    with pytest.raises(InputError, match="at least 2 points"):
         G.point_spacing(np.zeros((1, 3)))
-    with pytest.raises(ValueError, match="coincide"):
+    with pytest.raises(InputError, match="coincide"):
         G.point_spacing(np.zeros((5, 3)))
 
 
@@ -94,9 +95,9 @@ def test_knn_exclude_self(n, k):
 
 def test_knn_fewer_points_than_k_raises():
     p = np.random.default_rng(0).random((5, 3))
-    with pytest.raises(ValueError, match=r"k=6.*only 5"):
+    with pytest.raises(InputError, match=r"k=6.*only 5"):
         G.knn(p, p, 6)
-    with pytest.raises(ValueError, match=r"k=5.*only 4"):
+    with pytest.raises(InputError, match=r"k=5.*only 4"):
         G.knn(p, p, 5, exclude_self=True)
 
 
@@ -139,7 +140,7 @@ def test_normalise_unit_diagonal_and_inverse():
     assert float((xn.max(0).values - xn.min(0).values).norm()) == pytest.approx(1.0)
     np.testing.assert_allclose(((xn.max(0).values + xn.min(0).values) / 2).numpy(), 0, atol=1e-12)
     torch.testing.assert_close(xn * scale + centre, x)
-    with pytest.raises(ValueError, match="zero extent"):
+    with pytest.raises(InputError, match="zero extent"):
         G.normalise(torch.ones(4, 3))
 
 
@@ -274,7 +275,7 @@ def test_build_neighbourhoods_float64_and_spacing(sphere64):
 
 def test_build_neighbourhoods_fewer_points_than_k_raises():
     x = torch.from_numpy(_sphere(10))
-    with pytest.raises(ValueError, match=r"10 point\(s\), fewer than the k=16"):
+    with pytest.raises(InputError, match=r"10 point\(s\), fewer than the k=16"):
         G.build_neighbourhoods(x, x, [(0, 0)], k=16)
 
 
@@ -289,7 +290,7 @@ def test_build_neighbourhoods_image_frame_is_upright():
 
 
 def test_estimate_normals_needs_three_points():
-    with pytest.raises(ValueError, match="at least 3"):
+    with pytest.raises(InputError, match="at least 3"):
         G.estimate_normals(np.zeros((2, 3)))
 
 

@@ -12,7 +12,7 @@ from PIL import Image
 
 import pointstyle
 from pointstyle import PointCloud, load, save
-from pointstyle.errors import InputError
+from pointstyle.errors import FileFormatError, InputError, InputFileNotFoundError, InputTypeError, NonFiniteError, OutputError, OutputExistsError, OutputFolderNotFoundError, OutputFormatError
 from pointstyle.io import CLOUD_EXTS, IMAGE_EXTS, MESH_EXTS, as_cloud, image_to_cloud
 
 QUANT = 0.5 / 255 + 1e-6  # 8-bit colour quantisation
@@ -167,7 +167,7 @@ def test_image_points_resizes(tmp_path):
     assert 500 <= len(c) <= 700
     c2 = image_to_cloud(img, points=600)
     assert len(c2) == len(c)
-    with pytest.raises(ValueError, match="points"):
+    with pytest.raises(InputError, match="points"):
         image_to_cloud(img, points=2)
 
 
@@ -182,7 +182,7 @@ def test_image_to_cloud_layout_and_input_kinds():
     np.testing.assert_allclose(grey.rgb.numpy(), 0.25, atol=1e-7)
     rgba = image_to_cloud(np.full((3, 3, 4), 255, dtype=np.uint8))
     assert torch.all(rgba.rgb == 1.0)
-    with pytest.raises(ValueError, match=r"image must have shape \(H, W, 3\)"):
+    with pytest.raises(InputError, match=r"image must have shape \(H, W, 3\)"):
         image_to_cloud(np.zeros((3, 3, 5)))
 
 
@@ -192,7 +192,7 @@ def test_as_cloud_accepts_cloud_path_and_array(tmp_path, sphere, style_image):
     assert len(as_cloud(str(tmp_path / "c.ply"), "content")) == len(sphere)
     assert len(as_cloud(style_image, "style")) == style_image.shape[0] * style_image.shape[1]
     assert len(as_cloud(torch.from_numpy(style_image), "style")) == style_image.shape[0] * style_image.shape[1]
-    with pytest.raises(TypeError, match="style must be"):
+    with pytest.raises(InputTypeError, match="style must be"):
         as_cloud(np.zeros((5, 3, 2)), "style")
     with pytest.raises(InputError, match="style: all 5 points coincide"):  # (N, 3) arrays are clouds now
         as_cloud(np.zeros((5, 3)), "style")
@@ -203,7 +203,7 @@ def test_save_refuses_to_overwrite_without_force(tmp_path, sphere, plane):
     p = tmp_path / "c.ply"
     save(sphere, p)
     before = p.read_bytes()
-    with pytest.raises(FileExistsError, match="c.ply"):
+    with pytest.raises(OutputExistsError, match="c.ply"):
         save(plane, p)
     assert p.read_bytes() == before
     assert sorted(os.listdir(tmp_path)) == ["c.ply"]
@@ -224,20 +224,20 @@ def test_save_failure_leaves_nothing_behind(tmp_path, sphere, monkeypatch):
         return False
 
     monkeypatch.setattr(o3d.io, "write_point_cloud", broken_writer)
-    with pytest.raises(OSError, match="c.ply"):
+    with pytest.raises(OutputError, match="c.ply"):
         save(sphere, p, force=True)
     assert p.read_bytes() == before, "a failed save must not touch the existing file"
-    with pytest.raises(OSError, match="new.ply"):
+    with pytest.raises(OutputError, match="new.ply"):
         save(sphere, tmp_path / "new.ply")
     assert sorted(os.listdir(tmp_path)) == ["c.ply"], "no temporary or partial file may be left"
 
 
 def test_save_bad_arguments(tmp_path, sphere):
-    with pytest.raises(ValueError, match=r"c\.xyz.*'\.xyz'"):
+    with pytest.raises(OutputFormatError, match=r"c\.xyz.*'\.xyz'"):
         save(sphere, tmp_path / "c.xyz")
-    with pytest.raises(TypeError, match="cloud must be a PointCloud"):
+    with pytest.raises(InputTypeError, match="cloud must be a PointCloud"):
         save(np.zeros((3, 3)), tmp_path / "c.ply")
-    with pytest.raises(FileNotFoundError, match="nowhere"):
+    with pytest.raises(OutputFolderNotFoundError, match="nowhere"):
         save(sphere, tmp_path / "nowhere" / "c.ply")
     assert os.listdir(tmp_path) == []
 
@@ -251,21 +251,21 @@ def test_saved_file_has_ordinary_permissions(tmp_path, sphere):
 
 # ---------------------------------------------------------------------------- bad input
 def test_missing_file(tmp_path):
-    with pytest.raises(FileNotFoundError, match="nothere.ply"):
+    with pytest.raises(InputFileNotFoundError, match="nothere.ply"):
         load(tmp_path / "nothere.ply")
 
 
 def test_unknown_extension(tmp_path):
     p = tmp_path / "cloud.foo"
     p.write_text("1 2 3\n")
-    with pytest.raises(ValueError, match=r"cloud\.foo.*unknown extension"):
+    with pytest.raises(FileFormatError, match=r"cloud\.foo.*unknown extension"):
         load(p)
 
 
 def test_directory(tmp_path):
     d = tmp_path / "folder.ply"
     d.mkdir()
-    with pytest.raises(ValueError, match=r"folder\.ply.*directory"):
+    with pytest.raises(FileFormatError, match=r"folder\.ply.*directory"):
         load(d)
 
 
@@ -274,7 +274,7 @@ def test_directory(tmp_path):
 def test_empty_file(tmp_path, name):
     p = tmp_path / name
     p.write_bytes(b"")
-    with pytest.raises(ValueError, match=name.replace(".", r"\.")):
+    with pytest.raises(FileFormatError, match=name.replace(".", r"\.")):
         load(p)
 
 
@@ -296,7 +296,7 @@ def test_empty_file(tmp_path, name):
 def test_garbage_file(tmp_path, name, data):
     p = tmp_path / name
     p.write_bytes(data)
-    with pytest.raises(ValueError, match=name.replace(".", r"\.")):
+    with pytest.raises(FileFormatError, match=name.replace(".", r"\.")):
         load(p)
 
 
@@ -305,7 +305,7 @@ def test_truncated_binary_ply(tmp_path, sphere):
     full = save(sphere, tmp_path / "full.ply").read_bytes()
     p = tmp_path / "cut.ply"
     p.write_bytes(full[: len(full) // 2])
-    with pytest.raises(ValueError, match=r"cut\.ply.*truncated"):
+    with pytest.raises(FileFormatError, match=r"cut\.ply.*truncated"):
         load(p)
 
 
@@ -318,13 +318,13 @@ def test_truncated_ascii_ply(tmp_path, sphere):
     data = p.read_bytes()
     cut = tmp_path / "cut.ply"
     cut.write_bytes(data[: len(data) - 300])
-    with pytest.raises(ValueError, match=r"cut\.ply"):
+    with pytest.raises(FileFormatError, match=r"cut\.ply"):
         load(cut)
 
 
 def test_bad_points_argument(tmp_path, sphere):
     save(sphere, tmp_path / "c.ply")
-    with pytest.raises(ValueError, match="points"):
+    with pytest.raises(InputError, match="points"):
         load(tmp_path / "c.ply", points=0)
 
 
@@ -435,7 +435,7 @@ def test_uint16_and_float_arrays(tmp_path):
     f = np.random.default_rng(0).random((6, 6)).astype(np.float32)
     Image.fromarray(f, mode="F").save(tmp_path / "f.tif")
     np.testing.assert_allclose(load(tmp_path / "f.tif").rgb.numpy()[:, 0], f.reshape(-1), atol=1e-6)
-    with pytest.raises(ValueError, match="NaN"):
+    with pytest.raises(NonFiniteError, match="NaN"):
         image_to_cloud(np.full((4, 4, 3), np.nan))
 
 
@@ -482,7 +482,7 @@ def test_huge_image_is_area_averaged_before_it_becomes_points(tmp_path):
         _w.simplefilter("error")
         assert len(load(tmp_path / "big.png", max_pixels=None)) == 60000  # no limit: every pixel
         assert len(load(tmp_path / "big.png", points=500)) <= 600  # points= is the request, no warning
-    with pytest.raises(ValueError, match="max_pixels"):
+    with pytest.raises(InputError, match="max_pixels"):
         load(tmp_path / "big.png", max_pixels=0)
 
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import pytest
 import torch
 
@@ -31,7 +29,6 @@ def test_new_loss_falls_and_moves_colours(pair, loss):
     r = ps.stylize(content, style, steps=4, style_loss=loss, layers=["conv1", "conv3"], palette_weight=0.0, network="local",
                    progress=False)
     assert r.history[-1] < r.history[0]
-    assert all(math.isfinite(v) for v in r.history)
     assert float((r.cloud.rgb - content.rgb).abs().max()) > 1e-3
     assert set(k for k in r.losses if k.startswith("style/")) == {"style/conv1", "style/conv3"}
 
@@ -72,7 +69,11 @@ def test_losses_are_divided_by_the_style_scale():
 def test_content_loss_options(pair, kind):
     content, style = pair
     r = ps.stylize(content, style, steps=2, content_loss=kind, content_weight=1.0, progress=False)
-    assert r.losses["content"] >= 0 and math.isfinite(r.losses["content"])
+    assert r.losses["content"] > 0  # the colours moved off the content's: its features did too
+    mse = ps.stylize(content, style, steps=2, content_weight=1.0, progress=False)
+    none = ps.stylize(content, style, steps=2, progress=False)
+    assert "content" not in none.losses and mse.losses["content"] != r.losses["content"]
+    assert r.config.content_loss == kind and r.info["content_layer"] == mse.info["content_layer"]
 
 
 @pytest.mark.parametrize("kw, words", [

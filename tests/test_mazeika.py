@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
-import math
-
 import pytest
 import torch
 
 from pointstyle import PointCloud
 from pointstyle.baselines import mazeika_transfer
 from pointstyle.baselines.mazeika import LOSSES, layer_features, mazeika_style_loss
+from pointstyle.errors import ConfigError, InputTypeError
 from pointstyle.losses import chamfer_distance, content_loss, gram_loss, hausdorff_distance
-from pointstyle import StyleResult
 
 torch.set_num_threads(1)
 
@@ -45,14 +43,15 @@ def clouds(sphere_factory) -> tuple[PointCloud, PointCloud]:
 
 
 @pytest.mark.parametrize("loss", LOSSES)
-def test_each_loss_runs_and_is_finite(clouds, loss):
+def test_each_loss_lowers_the_style_term_by_moving_the_points(clouds, loss):
     content, style = clouds
     r = mazeika_transfer(content, style, loss=loss, steps=3)
-    assert isinstance(r, StyleResult)
-    assert len(r.cloud) == N
-    assert torch.isfinite(r.cloud.xyz).all()
-    assert len(r.history) == 4 and all(math.isfinite(v) for v in r.history)
-    assert r.stop_reason == "steps"
+    assert len(r.cloud) == N and r.stop_reason == "steps" and len(r.history) == 4
+    assert r.history[-1] < r.history[0]  # the optimiser made progress on the weighted sum
+    moved = (r.cloud.xyz - content.xyz).norm(dim=1)
+    assert float(moved.max()) > 0 and torch.equal(r.cloud.rgb, content.rgb)  # positions move, colours stay
+    # the style term it reports is the loss's formula at the result (the content term is 0 at the start)
+    assert r.losses["style"] == pytest.approx(r.info["raw_losses"]["style"] * r.config.style_weight)
     assert set(r.losses) == {"content", "style"}
     assert r.info["network_init"] == "random" and r.info["loss"] == loss
     assert r.seconds >= 0 and r.setup_seconds >= 0
@@ -63,8 +62,8 @@ def test_each_loss_runs_and_is_finite(clouds, loss):
 def test_global_layer_and_lbfgs(clouds):
     content, style = clouds
     r = mazeika_transfer(content, style, layer="global", loss="squared", steps=2, optimizer="lbfgs")
-    assert r.info["layer_shape"] == [1, 1024]
-    assert torch.isfinite(r.cloud.xyz).all()
+    assert r.info["layer_shape"] == [1, 1024] and r.config.lr == 1.0 and r.config.optimizer == "lbfgs"
+    assert r.history[-1] < r.history[0] and float((r.cloud.xyz - content.xyz).abs().max()) > 0
 
 
 def test_position_mode_moves_xyz_keeps_rgb(clouds):
@@ -163,11 +162,11 @@ def test_run_losses_are_the_weighted_formulas(clouds):
 ])
 def test_errors_name_the_argument(clouds, kwargs, name):
     content, style = clouds
-    with pytest.raises(ValueError, match=name):
+    with pytest.raises(ConfigError, match=name):
         mazeika_transfer(content, style, **kwargs)
 
 
 def test_bad_input_types(clouds):
     content, _ = clouds
-    with pytest.raises(TypeError, match="style"):
+    with pytest.raises(InputTypeError, match="style"):
         mazeika_transfer(content, content.xyz)

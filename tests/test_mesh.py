@@ -213,7 +213,8 @@ def test_a_mesh_stylised_keeps_faces_and_vertex_order_and_its_colours_change():
     assert np.abs(after - before).mean() > 10
     assert r.info["mesh"]["samples"] == 600 and len(r.cloud) == 600
     score = ps.evaluate_result(m, style, r)  # the same samples are scored
-    assert np.isfinite(score["palette"])
+    grey = ps.evaluate_result(m, style, PointCloud(r.cloud.xyz, r.cloud.normals, torch.full_like(r.cloud.rgb, 0.5)))
+    assert score["palette"] < grey["palette"]  # the stylised samples are nearer the style's blue than grey
 
 
 # ---------------------------------------------------------------------------- offsets on a mesh

@@ -10,6 +10,7 @@ from pointstyle import stylize
 from pointstyle.apps.cli import main
 from pointstyle.io import image_to_cloud, save
 from pointstyle.methods import available
+from pointstyle.errors import ConfigError, InputError, UnknownSettingError
 
 METHODS = tuple(available())
 
@@ -23,11 +24,13 @@ def pair(sphere_factory, stripes_factory):
 def test_point_baselines_run_and_keep_the_cloud_valid(pair, method):
     content, style = pair
     r = stylize(content, style, method=method, steps=2, seed=0)
-    assert len(r.cloud) == len(content)
-    assert torch.isfinite(r.cloud.xyz).all()
+    assert len(r.cloud) == len(content) and r.method == method
     assert float(r.cloud.rgb.min()) >= 0 and float(r.cloud.rgb.max()) <= 1
-    if method in ("reinhard", "psnet"):  # colour-only methods keep the positions
-        assert torch.allclose(r.cloud.xyz, content.xyz)
+    if method in ("reinhard", "psnet"):  # colour-only methods keep the positions and change the colours
+        assert torch.equal(r.cloud.xyz, content.xyz) and not torch.allclose(r.cloud.rgb, content.rgb, atol=1e-3)
+    else:  # Mazeika & Whitehead move the points and keep the colours
+        assert torch.equal(r.cloud.rgb, content.rgb) and float((r.cloud.xyz - content.xyz).abs().max()) > 0
+    assert (r.history[-1] < r.history[0]) if r.history else r.stop_reason == "closed-form"
 
 
 def test_reinhard_moves_the_mean_colour_to_the_style(pair):
@@ -46,17 +49,17 @@ def test_unwrap_equirect_through_stylize(pair):
 
 def test_unwrap_needs_an_image_style(pair, sphere_factory):
     content, _ = pair
-    with pytest.raises(ValueError, match="image"):
+    with pytest.raises(InputError, match="image"):
         stylize(content, sphere_factory(300, seed=1), method="unwrap-equirect", steps=1)
 
 
 def test_unknown_method_and_misplaced_options(pair):
     content, style = pair
-    with pytest.raises(ValueError, match="method must be one of"):
+    with pytest.raises(ConfigError, match="method must be one of"):
         stylize(content, style, method="vgg")
-    with pytest.raises(ValueError, match="method_options"):
+    with pytest.raises(ConfigError, match="method_options"):
         stylize(content, style, method_options={"layer": "conv1"})
-    with pytest.raises(ValueError, match="method_options"):
+    with pytest.raises(UnknownSettingError, match="method_options"):
         stylize(content, style, method="mazeika", style_loss="nnfm")
 
 

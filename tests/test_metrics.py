@@ -32,6 +32,7 @@ from pointstyle.metrics import (
     variogram,
 )
 from pointstyle.metrics.colour import _orthonormal_directions
+from pointstyle.errors import ConfigError, InputError, InputTypeError, NonFiniteError
 
 LAGS = (1, 2, 4, 8, 16)
 
@@ -284,7 +285,7 @@ def test_neighbour_difference_and_seam_ratio_find_a_colour_jump():
     assert seam_ratio(_cloud(xyz, cut), band) > 5.0
     assert 0.8 < seam_ratio(_cloud(xyz, smooth), band) < 1.25
     assert math.isnan(seam_ratio(_cloud(xyz, smooth), np.zeros(len(xyz), bool)))
-    with pytest.raises(ValueError, match="band"):
+    with pytest.raises(InputError, match="band"):
         seam_ratio(_cloud(xyz, smooth), band[:-1])
 
 
@@ -308,7 +309,7 @@ def test_content_preservation_on_known_cases():
     # a noise ball: far from the surface, normals at random
     noisy = content_preservation(c, PointCloud.create(rng.normal(size=(2000, 3)), x, rgb))
     assert noisy["chamfer_rel"] > 0.1 and noisy["normal_consistency"] < 0.8
-    with pytest.raises(ValueError, match="correspond"):
+    with pytest.raises(InputError, match="correspond"):
         content_preservation(c, PointCloud.create(x[:10], x[:10], rgb[:10]))
 
 
@@ -368,46 +369,46 @@ def test_evaluate_reports_consistent_values():
 # ---------------------------------------------------------------------------- errors
 def test_errors_name_the_argument():
     ok = np.random.default_rng(0).random((10, 3))
-    with pytest.raises(ValueError, match=r"a_rgb must have shape \(N, 3\), got \(10, 4\)"):
+    with pytest.raises(InputError, match=r"a_rgb must have shape \(N, 3\), got \(10, 4\)"):
         palette_distance(np.zeros((10, 4)), ok)
-    with pytest.raises(ValueError, match="b_rgb is empty"):
+    with pytest.raises(InputError, match="b_rgb is empty"):
         palette_distance(ok, np.zeros((0, 3)))
-    with pytest.raises(ValueError, match=r"a_rgb must lie in \[0, 1\]"):
+    with pytest.raises(InputError, match=r"a_rgb must lie in \[0, 1\]"):
         palette_distance(ok * 255, ok)
-    with pytest.raises(ValueError, match="projections must be at least 1"):
+    with pytest.raises(ConfigError, match="projections must be at least 1"):
         palette_distance(ok, ok, projections=0)
-    with pytest.raises(ValueError, match="rgb is empty"):
+    with pytest.raises(InputError, match="rgb is empty"):
         lab(np.zeros((0, 3)))
-    with pytest.raises(ValueError, match=r"rgb must have shape \(N, 3\)"):
+    with pytest.raises(InputError, match=r"rgb must have shape \(N, 3\)"):
         lab(np.zeros(3))
-    with pytest.raises(ValueError, match=r"xyz must have shape \(N, 3\), got \(10, 2\)"):
+    with pytest.raises(InputError, match=r"xyz must have shape \(N, 3\), got \(10, 2\)"):
         variogram(ok[:, :2], ok, LAGS, unit=1.0)
-    with pytest.raises(ValueError, match="xyz is empty"):
+    with pytest.raises(InputError, match="xyz is empty"):
         variogram(np.zeros((0, 3)), np.zeros((0, 3)), LAGS, unit=1.0)
-    with pytest.raises(ValueError, match="xyz must have at least 2 points"):
+    with pytest.raises(InputError, match="xyz must have at least 2 points"):
         variogram(ok[:1], ok[:1], LAGS, unit=1.0)
-    with pytest.raises(ValueError, match=r"rgb must have shape \(10, 3\) to match xyz, got \(9, 3\)"):
+    with pytest.raises(InputError, match=r"rgb must have shape \(10, 3\) to match xyz, got \(9, 3\)"):
         variogram(ok, ok[:9], LAGS, unit=1.0)
-    with pytest.raises(ValueError, match="unit must be a positive"):
+    with pytest.raises(ConfigError, match="unit must be a positive"):
         variogram(ok, ok, LAGS, unit=0.0)
-    with pytest.raises(ValueError, match="lags must be positive"):
+    with pytest.raises(ConfigError, match="lags must be positive"):
         variogram(ok, ok, (1, -2), unit=1.0)
-    with pytest.raises(ValueError, match="lags must be a non-empty"):
+    with pytest.raises(ConfigError, match="lags must be a non-empty"):
         variogram(ok, ok, (), unit=1.0)
-    with pytest.raises(ValueError, match="xyz has 1 row"):
+    with pytest.raises(NonFiniteError, match="xyz has 1 row"):
         bad = ok.copy()
         bad[3, 1] = np.nan
         variogram(bad, ok, LAGS, unit=1.0)
     cloud = _cloud(ok, ok)
-    with pytest.raises(TypeError, match="result must be a PointCloud, got ndarray"):
+    with pytest.raises(InputTypeError, match="result must be a PointCloud, got ndarray"):
         pattern_distance(ok, cloud)
-    with pytest.raises(ValueError, match="style_unit must be a positive"):
+    with pytest.raises(ConfigError, match="style_unit must be a positive"):
         pattern_distance(cloud, cloud, style_unit=-1.0)
-    with pytest.raises(TypeError, match="content must be a PointCloud"):
+    with pytest.raises(InputTypeError, match="content must be a PointCloud"):
         reinhard(ok, cloud)
-    with pytest.raises(TypeError, match="style must be a PointCloud"):
+    with pytest.raises(InputTypeError, match="style must be a PointCloud"):
         reinhard(cloud, ok)
-    with pytest.raises(TypeError, match="result must be a PointCloud"):
+    with pytest.raises(InputTypeError, match="result must be a PointCloud"):
         evaluate(cloud, cloud, None)
 
 
@@ -433,4 +434,6 @@ def test_view_losses_prefer_the_styles_colours_and_keep_content_at_zero(sphere_f
     assert 1.0 < moved["vgg_content"] <= 2.0
     # a result whose points moved (another silhouette) is still compared view for view
     blown = PointCloud(styled.xyz * 1.3 + 0.1, styled.normals, styled.rgb)
-    assert all(math.isfinite(v) for v in view_losses(grey, style, blown, size=96).values())
+    grown = view_losses(grey, style, blown, size=96)
+    assert grown["vgg_style_ratio"] == pytest.approx(moved["vgg_style_ratio"], abs=0.15)  # the same colours
+    assert grown["vgg_content"] > 0.5

@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from pointstyle import PointCloud, networks
 from pointstyle.losses import gram_matrix
 from pointstyle.networks import LocalNet, PatchNet, PointNetMW, VGG19Net, kernel_points
+from pointstyle.errors import ConfigError, InputError
 
 
 def _permuted(cloud: PointCloud, perm: torch.Tensor) -> PointCloud:
@@ -38,7 +39,6 @@ def pointnet64():
     return untrained("pointnet-mw", seed=0).double()
 
 
-
 def untrained(name: str, **kwargs):
     """The network with its seeded random weights (``patch``: none), as most tests here want it."""
     return networks.load(name, weights="none" if name == "patch" else "random", **kwargs)
@@ -53,7 +53,7 @@ def test_registry_names():
 
 
 def test_unknown_name_error():
-    with pytest.raises(ValueError, match=r"network must be one of .*'local'.*got 'vgg'"):
+    with pytest.raises(ConfigError, match=r"network must be one of .*'local'.*got 'vgg'"):
         networks.load("vgg")
 
 
@@ -103,9 +103,9 @@ def test_one_weights_vocabulary_each_value_what_it_says():
 
 
 def test_bad_architecture_arguments():
-    with pytest.raises(ValueError, match="activation"):
+    with pytest.raises(ConfigError, match="activation"):
         LocalNet(activation="tanh")
-    with pytest.raises(ValueError, match="channels"):
+    with pytest.raises(ConfigError, match="channels"):
         LocalNet(channels=())
 
 
@@ -134,7 +134,7 @@ def test_local_custom_channels(sphere):
 
 def test_local_needs_neighbourhoods(sphere):
     net = untrained("local")
-    with pytest.raises(ValueError, match="nbh is required"):
+    with pytest.raises(InputError, match="nbh is required"):
         net(sphere.xyz, sphere.normals, sphere.rgb)
 
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import pytest
 import torch
 
@@ -11,6 +9,7 @@ from pointstyle import PointCloud
 from pointstyle.baselines import PSNetTwoStream, psnet_transfer
 from pointstyle.baselines.psnet import psnet_losses
 from pointstyle.losses import content_loss, gram_matrix
+from pointstyle.errors import ConfigError
 
 torch.set_num_threads(1)
 
@@ -65,8 +64,10 @@ def test_transfer_runs_and_keeps_xyz(clouds):
     r = psnet_transfer(content, style, steps=5, tol=0.0)
     assert torch.equal(r.cloud.xyz, content.xyz) and torch.equal(r.cloud.normals, content.normals)
     assert not torch.allclose(r.cloud.rgb, content.rgb)
-    assert len(r.history) == 6 and all(math.isfinite(v) for v in r.history)
-    assert r.history[-1] < r.history[0]
+    assert len(r.history) == 6 and r.history[-1] < r.history[0]
+    # colours move towards the style's palette: the mean colour gets nearer the style's
+    assert float((r.cloud.rgb.mean(0) - style.rgb.mean(0)).norm()) < float((content.rgb.mean(0)
+                                                                              - style.rgb.mean(0)).norm())
     assert r.info["network_init"] == "random" and r.stop_reason == "steps"
     assert (r.cloud.rgb >= 0).all() and (r.cloud.rgb <= 1).all()
 
@@ -82,5 +83,5 @@ def test_transfer_is_deterministic(clouds):
                                               ({"style_weight": float("nan")}, "style_weight")])
 def test_errors_name_the_argument(clouds, kwargs, name):
     content, style = clouds
-    with pytest.raises(ValueError, match=name):
+    with pytest.raises(ConfigError, match=name):
         psnet_transfer(content, style, **kwargs)

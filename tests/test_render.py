@@ -13,6 +13,7 @@ from pointstyle import PointCloud, render, sheet
 from pointstyle.io import image_to_cloud
 from pointstyle.grid import is_flat
 from pointstyle.render import DEFAULT_VIEWS, render_views, save_png
+from pointstyle.errors import OutputExistsError
 
 
 def _solid(cloud: PointCloud, rgb) -> PointCloud:
@@ -134,7 +135,7 @@ def test_save_png_atomic(tmp_path, sphere):
     p = save_png(img, tmp_path / "r.png")
     np.testing.assert_array_equal(np.asarray(Image.open(p)), img)
     before = p.read_bytes()
-    with pytest.raises(FileExistsError, match="r.png"):
+    with pytest.raises(OutputExistsError, match="r.png"):
         save_png(np.zeros_like(img), p, force=False)
     assert p.read_bytes() == before
     assert os.listdir(tmp_path) == ["r.png"]

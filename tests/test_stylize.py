@@ -12,6 +12,7 @@ import torch
 from PIL import Image
 
 from pointstyle import PointCloud, StyleConfig, StyleResult, networks, save, stylize
+from pointstyle.errors import ConfigError, InputError, InputTypeError, NonFiniteError, UnknownSettingError
 
 FAST = dict(steps=4, progress=False)
 
@@ -220,11 +221,11 @@ def test_offset_length_is_bounded_by_offset_limit(sphere, style_image):
     ("max_style_points", 3),
 ])
 def test_bad_config_values_raise_naming_the_field(field, value, sphere, style_image):
-    with pytest.raises(ValueError, match=field):  # on construction: a bad config never exists
+    with pytest.raises(ConfigError, match=field):  # on construction: a bad config never exists
         StyleConfig(**{field: value})
-    with pytest.raises(ValueError, match=field):
+    with pytest.raises(ConfigError, match=field):
         StyleConfig().replace(**{field: value})
-    with pytest.raises(ValueError, match=field):
+    with pytest.raises(ConfigError, match=field):
         stylize(sphere, style_image, progress=False, **{field: value})
 
 
@@ -234,7 +235,7 @@ def test_bad_config_values_raise_naming_the_field(field, value, sphere, style_im
     ("projections", 0),
 ])
 def test_bad_run_settings_raise_naming_the_field(field, value, sphere, style_image):
-    with pytest.raises(ValueError, match=field):
+    with pytest.raises(ConfigError, match=field):
         stylize(sphere, style_image, steps=1, progress=False, network="local", style_loss="swd",
                 **{field: value})
 
@@ -279,9 +280,9 @@ def test_network_options_reach_the_architecture(sphere, style_image):
                   network_options={"channels": [4, 8, 8]})
     assert res.info["network_config"]["channels"] == [4, 8, 8] and res.info["network_init"] == "random"
     assert res.config.to_dict()["network_options"] == {"channels": [4, 8, 8]}
-    with pytest.raises(ValueError, match="network_options"):
+    with pytest.raises(ConfigError, match="network_options"):
         stylize(sphere, style_image, steps=1, progress=False, network_options=[4, 8])
-    with pytest.raises(ValueError, match=r"trained weights were made with channels"):  # the card disagrees
+    with pytest.raises(ConfigError, match=r"trained weights were made with channels"):  # the card disagrees
         stylize(sphere, style_image, steps=1, progress=False, network="local", network_options={"channels": [4, 8, 8]})
 
 
@@ -309,20 +310,20 @@ def test_missing_trained_weights_are_refused(sphere, style_image, monkeypatch, t
     pytest.param("resample_every", -1, id="resample_every"),
 ])
 def test_unvalidated_config_fields(field, value, sphere, style_image):
-    with pytest.raises(ValueError, match=field):
+    with pytest.raises(ConfigError, match=field):
         stylize(sphere, style_image, steps=1, progress=False, offsets=field == "offset_limit",
                 **{field: value})
 
 
 def test_unknown_config_field_is_a_type_error(sphere, style_image):
-    with pytest.raises(TypeError, match="stepz"):
+    with pytest.raises(UnknownSettingError, match="stepz"):
         stylize(sphere, style_image, stepz=3)
 
 
 # ---------------------------------------------------------------------------- bad clouds
 def test_content_with_one_point_raises(style_image):
     one = PointCloud.create(np.zeros((1, 3)), np.array([[0.0, 0.0, 1.0]]))
-    with pytest.raises(ValueError, match=r"content has 1 point\(s\)"):
+    with pytest.raises(InputError, match=r"content has 1 point\(s\)"):
         stylize(one, style_image, steps=1, progress=False)
 
 
@@ -331,24 +332,24 @@ def test_content_with_fewer_points_than_k_raises(style_image, network):
     rng = np.random.default_rng(0)
     x = rng.normal(size=(10, 3))
     few = PointCloud.create(x, x)
-    with pytest.raises(ValueError, match=r"content has 10 point\(s\).*needs at least 16"):
+    with pytest.raises(InputError, match=r"content has 10 point\(s\).*needs at least 16"):
         stylize(few, style_image, steps=1, progress=False, network=network)
 
 
 def test_style_with_too_few_points_raises(sphere):
-    with pytest.raises(ValueError, match=r"style has \d+ point\(s\)"):
+    with pytest.raises(InputError, match=r"style has \d+ point\(s\)"):
         stylize(sphere, np.zeros((2, 3, 3), dtype=np.uint8), steps=1, progress=False)
 
 
 def test_bad_style_type_raises(sphere):
-    with pytest.raises(TypeError, match="style must be"):
+    with pytest.raises(InputTypeError, match="style must be"):
         stylize(sphere, 42, steps=1, progress=False)
 
 
 def test_nan_xyz_is_refused_when_the_cloud_is_made():
     x = np.random.default_rng(0).normal(size=(50, 3))
     x[3] = np.nan
-    with pytest.raises(ValueError, match=r"xyz has 1 point\(s\) with NaN"):
+    with pytest.raises(NonFiniteError, match=r"xyz has 1 point\(s\) with NaN"):
         PointCloud.create(x, x)
 
 
@@ -424,7 +425,7 @@ def test_vgg19_reads_an_image_style_on_its_grid(sphere, style_image):
 
 @pytest.mark.parametrize("bad", ["w", "xy", [1, 0], [0, 0, 0], [float("nan"), 0, 1]])
 def test_bad_direction_names_the_field(bad):
-    with pytest.raises(ValueError, match="direction"):
+    with pytest.raises(ConfigError, match="direction"):
         StyleConfig(direction=bad)
 
 

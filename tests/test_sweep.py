@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import importlib.util
 import json
-import os
 from pathlib import Path
 
 import pytest
@@ -71,9 +70,11 @@ def test_sweep_writes_runs_csv_sheet_heatmap(done):
             assert (out / "runs" / f"{r['key']}.{ext}").is_file()
         rec = json.loads((out / "runs" / f"{r['key']}.json").read_text())
         assert rec["config"]["style_loss"] == "chamfer" and rec["config"]["seed"] == 0
-        assert rec["steps_run"] >= 1 and rec["peak_rss_gib"] > 0 and rec["seconds"] > 0
-        assert 0 <= rec["texture_ratio"] and 0 <= rec["palette_ratio"]
-        assert float(r["final_loss"]) > 0
+        assert rec["steps_run"] == len(rec["history"]) - 1 >= 1 and rec["final_loss"] == rec["history"][-1]
+        assert rec["history"][-1] < rec["history"][0]  # each run made progress
+        assert rec["peak_rss_gib"] > 0.1 and rec["seconds"] >= rec["run_seconds"] > 0
+        assert 0 < rec["texture_ratio"] < 2 and 0 < rec["palette_ratio"] < 2
+        assert float(r["final_loss"]) == rec["final_loss"]
     for name in ("sheet.png", "heatmap.png", "sweep.json"):
         assert (out / name).stat().st_size > 0
     assert not [p for p in (out / "runs").iterdir() if p.name.startswith(".")]  # no temporary files left
@@ -106,7 +107,6 @@ def test_retry_failed_reruns_only_the_failure(done, config, tmp_path):
     shutil.copytree(out, copy)
     res = sweep.run_sweep(config, copy, workers=1, retry_failed=True, log=None)
     assert (res["ran"], res["skipped"], res["failed"]) == (1, 2, 1)
-
 
 
 def test_deleted_run_reruns_alone_and_a_lost_render_is_not_a_failure(done, config, tmp_path, monkeypatch):

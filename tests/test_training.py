@@ -17,7 +17,7 @@ import pytest
 import torch
 
 from pointstyle import networks, stylize
-from pointstyle.errors import ConfigError
+from pointstyle.errors import ConfigError, FileFormatError, InputFileNotFoundError, OutputExistsError
 from pointstyle.apps.cli import main
 from pointstyle.networks import data as D
 from pointstyle.networks.evaluate import evaluate
@@ -94,7 +94,7 @@ def test_every_texture_and_shape_can_be_forced():
             # it, or it sees a smooth patch of a photograph)
             if b < (2 if D.TEXTURES[t] == "image" else 3):
                 assert rgb.std(0).max() > 0.01, (s, t)
-    with pytest.raises(ValueError, match="points_range"):
+    with pytest.raises(ConfigError, match="points_range"):
         D.make_shape(rng, (10, 5))
 
 
@@ -220,15 +220,15 @@ def test_training_lowers_the_loss_and_writes_weights_and_card(trained):
 
 def test_training_refuses_overwrite_and_bad_settings(trained, tmp_path):
     out, _ = trained
-    with pytest.raises(FileExistsError, match="local.pt"):
+    with pytest.raises(OutputExistsError, match="local.pt"):
         train("local", max_steps=1, out_dir=out, channels=(4,), **TINY)
-    with pytest.raises(ValueError, match="to train"):
+    with pytest.raises(ConfigError, match="to train"):
         train("patch", max_steps=1, out_dir=tmp_path, **TINY)
-    with pytest.raises(ValueError, match="MB"):
+    with pytest.raises(ConfigError, match="MB"):
         train("local", max_steps=1, out_dir=tmp_path, channels=(512, 512, 512), **TINY)
-    with pytest.raises(ValueError, match="minutes"):
+    with pytest.raises(ConfigError, match="minutes"):
         train("local", minutes=0, out_dir=tmp_path, **TINY)
-    with pytest.raises(ValueError, match="heads_on"):
+    with pytest.raises(ConfigError, match="heads_on"):
         train("local", max_steps=1, out_dir=tmp_path, heads_on=["conv9"], channels=(4,), **TINY)
 
 
@@ -269,7 +269,7 @@ def test_load_trained_weights(trained, sphere):
         assert not torch.allclose(got[t], rnd[t], atol=1e-3), t
     # architecture arguments must agree with the card
     assert networks.load("local", weights="trained", weights_dir=out, channels=(8, 16)).channels == (8, 16)
-    with pytest.raises(ValueError, match="channels"):
+    with pytest.raises(ConfigError, match="channels"):
         networks.load("local", weights="trained", weights_dir=out, channels=(8, 32))
 
 
@@ -280,17 +280,17 @@ def test_corrupt_and_missing_weights_name_the_file(trained, tmp_path):
     blob = bytearray((bad / "local.pt").read_bytes())
     blob[len(blob) // 2] ^= 0xFF
     (bad / "local.pt").write_bytes(bytes(blob))
-    with pytest.raises(ValueError, match=r"local\.pt: corrupt trained weights for 'local'.*sha256"):
+    with pytest.raises(FileFormatError, match=r"local\.pt: corrupt trained weights for 'local'.*sha256"):
         networks.load("local", weights="trained", weights_dir=bad)
     (bad / "local.pt").unlink()
-    with pytest.raises(ValueError, match=r"no trained weights shipped for 'local' .*local\.pt.*"
+    with pytest.raises(InputFileNotFoundError, match=r"no trained weights shipped for 'local' .*local\.pt.*"
                                          r"`pointstyle networks train local`"):
         networks.load("local", weights="trained", weights_dir=bad)
     shutil.copy(src / "local.pt", bad / "local.pt")
     (bad / "local.json").unlink()
-    with pytest.raises(ValueError, match=r"local\.json"):
+    with pytest.raises(InputFileNotFoundError, match=r"local\.json"):
         networks.load("local", weights="trained", weights_dir=bad)
-    with pytest.raises(ValueError, match="no trained weights shipped for 'pointnet-mw'"):
+    with pytest.raises(InputFileNotFoundError, match="no trained weights shipped for 'pointnet-mw'"):
         networks.load("pointnet-mw", weights="trained", weights_dir=src)
     with pytest.raises(ConfigError, match="network 'patch' cannot have weights='trained'"):
         networks.load("patch", weights="trained", weights_dir=src)
@@ -312,14 +312,14 @@ def test_stylize_reads_weights_dir(trained, sphere, style_image, tmp_path):
     assert result.info["weights_sha256"] == networks.card("local", weights_dir=out)["sha256"]
     assert result.info["network_config"]["channels"] == list(networks.card("local", weights_dir=out)
                                                             ["architecture"]["kwargs"]["channels"])
-    with pytest.raises(ValueError, match="weights_dir"):
+    with pytest.raises(ConfigError, match="weights_dir"):
         stylize(sphere, style_image, steps=1, progress=False, weights_dir=str(tmp_path / "nowhere"))
-    with pytest.raises(ValueError, match="no trained weights shipped for 'pointnet-mw'"):
+    with pytest.raises(InputFileNotFoundError, match="no trained weights shipped for 'pointnet-mw'"):
         stylize(sphere, style_image, steps=1, progress=False, network="pointnet-mw", weights_dir=str(out))
 
 
 def test_missing_shipped_weights(no_shipped_weights):
-    with pytest.raises(ValueError, match=r"no trained weights shipped for 'local'.*local\.pt"):
+    with pytest.raises(InputFileNotFoundError, match=r"no trained weights shipped for 'local'.*local\.pt"):
         networks.load("local", weights="trained")
 
 
@@ -336,9 +336,9 @@ def test_evaluate_trained_and_random(trained):
     rnd = evaluate("local", "random", samples=14, points_range=(200, 300), channels=(4, 4, 4))
     assert rnd["heads"] is None and rnd["init"] == "random" and list(rnd["probe"]) == ["conv1", "conv2", "conv3"]
     assert all(0.0 <= v <= 1.0 for v in rnd["probe"].values())
-    with pytest.raises(ValueError, match="was used to train"):
+    with pytest.raises(ConfigError, match="was used to train"):
         evaluate("local", "trained", weights_dir=out, samples=14, seed=0)
-    with pytest.raises(ValueError, match="samples"):
+    with pytest.raises(ConfigError, match="samples"):
         evaluate("local", "random", samples=2)
 
 

@@ -190,7 +190,7 @@ def test_registered_and_frozen():
     assert net.k == 16 and net.config["pooling"] == "avg" and net.moves_positions is False
     assert not any(t.requires_grad for t in list(net.parameters()) + list(net.buffers()))
     assert networks.load("vgg19", last="relu5_1").taps[-1] == "relu5_1"
-    with pytest.raises(ValueError, match="pretrained"):
+    with pytest.raises(ConfigError, match="pretrained"):
         networks.load("vgg19", weights="trained")
     with pytest.raises(ConfigError, match="pooling"):
         networks.load("vgg19", pooling="min")
@@ -206,7 +206,7 @@ def test_stylize_runs_with_vgg19():
     res = pointstyle.stylize(content, style, network="vgg19", style_loss="gram", steps=2, progress=False)
     assert len(res.cloud) == 1500 and res.info["network_init"] == "pretrained"
     assert res.info["layers"] == ["relu1_1", "relu2_1", "relu3_1", "relu4_1"]
-    assert np.isfinite(res.history).all()
+    assert res.history[-1] < res.history[0] and set(res.losses) >= {f"style/{t}" for t in res.info["layers"]}
 
 
 def test_repeatable_bit_for_bit():

@@ -9,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
+from pointstyle.errors import ConfigError, InputError, InputTypeError, NonFiniteError
 from pointstyle.losses import ChamferLoss, HausdorffLoss, chamfer_distance, chamfer_hausdorff, hausdorff_distance
 
 import _pointstyle_tests_losses_reference as ref  # registered by conftest.py
@@ -232,20 +233,20 @@ X = torch.zeros(4, 3)
 @pytest.mark.parametrize(
     "call,exc,msg",
     [
-        (lambda: chamfer_distance(X, torch.zeros(4, 4)), ValueError, "y must have 3 columns to match x, got 4"),
-        (lambda: chamfer_distance(torch.zeros(0, 3), X), ValueError, "x is empty"),
-        (lambda: chamfer_distance(X, torch.full((2, 3), float("nan"))), ValueError, "y contains NaN or inf"),
-        (lambda: chamfer_distance(X.long(), X), TypeError, "x must be a floating-point tensor, got dtype torch.int64"),
-        (lambda: chamfer_distance(X, X.to("meta")), ValueError, "y must be on device cpu to match x, got meta"),
-        (lambda: chamfer_distance(X, X, reduction="avg"), ValueError,
+        (lambda: chamfer_distance(X, torch.zeros(4, 4)), InputError, "y must have 3 columns to match x, got 4"),
+        (lambda: chamfer_distance(torch.zeros(0, 3), X), InputError, "x is empty"),
+        (lambda: chamfer_distance(X, torch.full((2, 3), float("nan"))), NonFiniteError, "y contains NaN or inf"),
+        (lambda: chamfer_distance(X.long(), X), InputTypeError, "x must be a floating-point tensor, got dtype torch.int64"),
+        (lambda: chamfer_distance(X, X.to("meta")), InputError, "y must be on device cpu to match x, got meta"),
+        (lambda: chamfer_distance(X, X, reduction="avg"), ConfigError,
          "reduction must be one of 'mean', 'sum', 'max', 'none', got 'avg'"),
-        (lambda: chamfer_distance(X, X, batch_reduction="median"), ValueError, "batch_reduction must be one of"),
-        (lambda: hausdorff_distance(X, torch.zeros(4, 2)), ValueError, "y must have 3 columns to match x, got 2"),
-        (lambda: hausdorff_distance(torch.zeros(2, 4, 3), torch.zeros(2, 4, 3), y_lengths=[4, 0]), ValueError,
+        (lambda: chamfer_distance(X, X, batch_reduction="median"), ConfigError, "batch_reduction must be one of"),
+        (lambda: hausdorff_distance(X, torch.zeros(4, 2)), InputError, "y must have 3 columns to match x, got 2"),
+        (lambda: hausdorff_distance(torch.zeros(2, 4, 3), torch.zeros(2, 4, 3), y_lengths=[4, 0]), InputError,
          r"y_lengths\[1\] is 0"),
-        (lambda: chamfer_hausdorff(X, X, reduction="none"), ValueError, "reduction must be one of 'mean', 'sum', 'max'"),
-        (lambda: ChamferLoss(reduction="bad"), ValueError, "reduction must be one of"),
-        (lambda: HausdorffLoss(method="fast"), ValueError, "method must be one of"),
+        (lambda: chamfer_hausdorff(X, X, reduction="none"), ConfigError, "reduction must be one of 'mean', 'sum', 'max'"),
+        (lambda: ChamferLoss(reduction="bad"), ConfigError, "reduction must be one of"),
+        (lambda: HausdorffLoss(method="fast"), ConfigError, "method must be one of"),
     ],
 )
 def test_errors(call, exc, msg):

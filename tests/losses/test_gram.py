@@ -9,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
+from pointstyle.errors import InputError, InputTypeError
 from pointstyle.losses import GramLoss, gram_loss, gram_matrix
 
 import _pointstyle_tests_losses_reference as ref  # registered by conftest.py
@@ -86,12 +87,12 @@ def test_property_permutation_invariance(f, seed):
 @pytest.mark.parametrize(
     "call,exc,msg",
     [
-        (lambda: gram_matrix(torch.zeros(0, 3)), ValueError, "features is empty"),
-        (lambda: gram_matrix(torch.zeros(4, 3, dtype=torch.int64)), TypeError, "features must be a float tensor"),
-        (lambda: gram_matrix(torch.zeros(3)), ValueError, r"features must have shape \(N, C\) or \(B, N, C\)"),
-        (lambda: gram_loss(torch.zeros(4, 3), torch.zeros(4, 5)), ValueError,
+        (lambda: gram_matrix(torch.zeros(0, 3)), InputError, "features is empty"),
+        (lambda: gram_matrix(torch.zeros(4, 3, dtype=torch.int64)), InputTypeError, "features must be a float tensor"),
+        (lambda: gram_matrix(torch.zeros(3)), InputError, r"features must have shape \(N, C\) or \(B, N, C\)"),
+        (lambda: gram_loss(torch.zeros(4, 3), torch.zeros(4, 5)), InputError,
          "x and y must have the same number of channels, got 3 and 5"),
-        (lambda: GramLoss(torch.zeros(4, 3))(torch.zeros(4, 2)), ValueError, "features must have 3 channels, got 2"),
+        (lambda: GramLoss(torch.zeros(4, 3))(torch.zeros(4, 2)), InputError, "features must have 3 channels, got 2"),
     ],
 )
 def test_errors(call, exc, msg):

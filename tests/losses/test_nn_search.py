@@ -8,6 +8,7 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from pointstyle.errors import ConfigError, InputError, InputTypeError, NonFiniteError
 from pointstyle.losses import NearestNeighborSearch, chamfer_distance, gather_points, nearest
 
 import _pointstyle_tests_losses_reference as ref  # registered by conftest.py
@@ -308,34 +309,34 @@ def _e(x, y, **kw):
 
 X3 = torch.zeros(4, 3)
 ERRORS = [
-    (_e([[0.0]], X3), TypeError, "x must be a torch.Tensor, got list"),
-    (_e(torch.zeros(4, 3, dtype=torch.int64), X3), TypeError, "x must be a floating-point tensor, got dtype torch.int64"),
-    (_e(X3, torch.zeros(4, 4)), ValueError, "y must have 3 columns to match x, got 4"),
-    (_e(X3, torch.zeros(4, 3, dtype=torch.float64)), TypeError, "y must have dtype torch.float32 to match x, got torch.float64"),
-    (_e(torch.zeros(3), X3), ValueError, r"x must have shape \(N, D\) or \(B, N, D\), got \(3,\)"),
-    (_e(X3, torch.zeros(2, 4, 3)), ValueError, r"y must have shape \(M, D\) to match x"),
-    (_e(torch.zeros(2, 4, 3), torch.zeros(3, 4, 3)), ValueError, "y must have batch size 2 to match x, got 3"),
-    (_e(torch.zeros(0, 3), X3), ValueError, r"x is empty: expected at least one point, got shape \(0, 3\)"),
-    (_e(X3, torch.zeros(0, 3)), ValueError, "y is empty"),
-    (_e(torch.tensor([[0.0, float("nan"), 0]]), X3), ValueError, "x contains NaN or inf: 1 non-finite entries"),
-    (_e(X3, torch.tensor([[0.0, float("inf"), 0]])), ValueError, "y contains NaN or inf"),
-    (_e(X3, torch.zeros(4, 3, device="meta")), ValueError, "y must be on device cpu to match x, got meta"),
-    (_e(X3, X3, k=5), ValueError, r"k must be at most the number of points in y \(4\), got 5"),
-    (_e(X3, X3, k=0), ValueError, "k must be a positive int, got 0"),
-    (_e(X3, X3, method="ann"), ValueError, "method must be one of 'auto', 'kdtree', 'bruteforce', got 'ann'"),
-    (_e(X3, X3, metric="l1"), ValueError, "metric must be one of"),
-    (_e(X3, X3, metric="cosine", squared=True), ValueError, "squared=True needs metric='euclidean'"),
-    (_e(X3, X3, chunk_size=0), ValueError, "chunk_size must be a positive int or None, got 0"),
-    (_e(X3, X3, x_lengths=torch.tensor([4])), ValueError, r"x_lengths is only valid for batched \(B, N, D\) x"),
-    (_e(torch.zeros(2, 4, 3), torch.zeros(2, 4, 3), x_lengths=torch.tensor([4])), ValueError,
+    (_e([[0.0]], X3), InputTypeError, "x must be a torch.Tensor, got list"),
+    (_e(torch.zeros(4, 3, dtype=torch.int64), X3), InputTypeError, "x must be a floating-point tensor, got dtype torch.int64"),
+    (_e(X3, torch.zeros(4, 4)), InputError, "y must have 3 columns to match x, got 4"),
+    (_e(X3, torch.zeros(4, 3, dtype=torch.float64)), InputTypeError, "y must have dtype torch.float32 to match x, got torch.float64"),
+    (_e(torch.zeros(3), X3), InputError, r"x must have shape \(N, D\) or \(B, N, D\), got \(3,\)"),
+    (_e(X3, torch.zeros(2, 4, 3)), InputError, r"y must have shape \(M, D\) to match x"),
+    (_e(torch.zeros(2, 4, 3), torch.zeros(3, 4, 3)), InputError, "y must have batch size 2 to match x, got 3"),
+    (_e(torch.zeros(0, 3), X3), InputError, r"x is empty: expected at least one point, got shape \(0, 3\)"),
+    (_e(X3, torch.zeros(0, 3)), InputError, "y is empty"),
+    (_e(torch.tensor([[0.0, float("nan"), 0]]), X3), NonFiniteError, "x contains NaN or inf: 1 non-finite entries"),
+    (_e(X3, torch.tensor([[0.0, float("inf"), 0]])), NonFiniteError, "y contains NaN or inf"),
+    (_e(X3, torch.zeros(4, 3, device="meta")), InputError, "y must be on device cpu to match x, got meta"),
+    (_e(X3, X3, k=5), InputError, r"k must be at most the number of points in y \(4\), got 5"),
+    (_e(X3, X3, k=0), ConfigError, "k must be a positive int, got 0"),
+    (_e(X3, X3, method="ann"), ConfigError, "method must be one of 'auto', 'kdtree', 'bruteforce', got 'ann'"),
+    (_e(X3, X3, metric="l1"), ConfigError, "metric must be one of"),
+    (_e(X3, X3, metric="cosine", squared=True), ConfigError, "squared=True needs metric='euclidean'"),
+    (_e(X3, X3, chunk_size=0), ConfigError, "chunk_size must be a positive int or None, got 0"),
+    (_e(X3, X3, x_lengths=torch.tensor([4])), ConfigError, r"x_lengths is only valid for batched \(B, N, D\) x"),
+    (_e(torch.zeros(2, 4, 3), torch.zeros(2, 4, 3), x_lengths=torch.tensor([4])), InputError,
      r"x_lengths must have shape \(2,\) to match x, got \(1,\)"),
-    (_e(torch.zeros(2, 4, 3), torch.zeros(2, 4, 3), y_lengths=torch.tensor([4, 0])), ValueError,
+    (_e(torch.zeros(2, 4, 3), torch.zeros(2, 4, 3), y_lengths=torch.tensor([4, 0])), InputError,
      r"y_lengths\[1\] is 0: y\[1\] is empty"),
-    (_e(torch.zeros(2, 4, 3), torch.zeros(2, 4, 3), x_lengths=torch.tensor([5, 1])), ValueError,
+    (_e(torch.zeros(2, 4, 3), torch.zeros(2, 4, 3), x_lengths=torch.tensor([5, 1])), InputError,
      r"x_lengths must be at most 4 \(the padded size of x\), got 5 at index 0"),
-    (_e(torch.zeros(2, 4, 3), torch.zeros(2, 4, 3), x_lengths=torch.tensor([1.0, 2.0])), TypeError,
+    (_e(torch.zeros(2, 4, 3), torch.zeros(2, 4, 3), x_lengths=torch.tensor([1.0, 2.0])), InputTypeError,
      "x_lengths must be an integer tensor"),
-    (_e(torch.zeros(2, 4, 3), torch.zeros(2, 4, 3), y_lengths=torch.tensor([4, 2]), k=3), ValueError,
+    (_e(torch.zeros(2, 4, 3), torch.zeros(2, 4, 3), y_lengths=torch.tensor([4, 2]), k=3), InputError,
      r"k must be at most the number of points in y\[1\] \(2\), got 3"),
 ]
 

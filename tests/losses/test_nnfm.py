@@ -7,6 +7,7 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from pointstyle.errors import InputError, InputTypeError, NonFiniteError
 from pointstyle.losses import NNFMLoss, nnfm_loss
 
 import _pointstyle_tests_losses_reference as ref  # registered by conftest.py
@@ -89,22 +90,22 @@ def test_property_scale_permutation_range(n, m, c, seed, sx, sy):
 @pytest.mark.parametrize(
     "call,exc,msg",
     [
-        (lambda: nnfm_loss(torch.zeros(4, 3), torch.zeros(5, 4)), ValueError, "y must have 3 columns to match x, got 4"),
-        (lambda: nnfm_loss(torch.zeros(0, 3), torch.zeros(5, 3)), ValueError, "x is empty"),
-        (lambda: nnfm_loss(torch.zeros(4, 3), torch.zeros(0, 3)), ValueError, "y is empty"),
-        (lambda: nnfm_loss(torch.full((4, 3), float("inf")), torch.zeros(5, 3)), ValueError, "x contains NaN or inf"),
-        (lambda: nnfm_loss(torch.zeros(4, 3, dtype=torch.int32), torch.zeros(5, 3)), TypeError,
+        (lambda: nnfm_loss(torch.zeros(4, 3), torch.zeros(5, 4)), InputError, "y must have 3 columns to match x, got 4"),
+        (lambda: nnfm_loss(torch.zeros(0, 3), torch.zeros(5, 3)), InputError, "x is empty"),
+        (lambda: nnfm_loss(torch.zeros(4, 3), torch.zeros(0, 3)), InputError, "y is empty"),
+        (lambda: nnfm_loss(torch.full((4, 3), float("inf")), torch.zeros(5, 3)), NonFiniteError, "x contains NaN or inf"),
+        (lambda: nnfm_loss(torch.zeros(4, 3, dtype=torch.int32), torch.zeros(5, 3)), InputTypeError,
          "x must be a floating-point tensor, got dtype torch.int32"),
-        (lambda: nnfm_loss(torch.zeros(4, 3), torch.zeros(5, 3, device="meta")), ValueError,
+        (lambda: nnfm_loss(torch.zeros(4, 3), torch.zeros(5, 3, device="meta")), InputError,
          "y must be on device cpu to match x, got meta"),
-        (lambda: NNFMLoss(torch.zeros(5, 3))(torch.zeros(4, 2)), ValueError,
+        (lambda: NNFMLoss(torch.zeros(5, 3))(torch.zeros(4, 2)), InputError,
          "features must have 3 columns to match the style features, got 2"),
-        (lambda: NNFMLoss(torch.zeros(5, 3))(torch.zeros(4, 3, dtype=torch.float64)), TypeError,
+        (lambda: NNFMLoss(torch.zeros(5, 3))(torch.zeros(4, 3, dtype=torch.float64)), InputTypeError,
          "features must have dtype torch.float32 to match the style features, got torch.float64"),
-        (lambda: NNFMLoss(torch.zeros(5, 3))(torch.zeros(2, 4, 3)), ValueError,
+        (lambda: NNFMLoss(torch.zeros(5, 3))(torch.zeros(2, 4, 3)), InputError,
          r"features must have shape \(N, D\), got \(2, 4, 3\)"),
-        (lambda: NNFMLoss(torch.zeros(0, 3)), ValueError, "style_features is empty"),
-        (lambda: NNFMLoss(torch.full((2, 3), float("nan"))), ValueError, "style_features contains NaN or inf"),
+        (lambda: NNFMLoss(torch.zeros(0, 3)), InputError, "style_features is empty"),
+        (lambda: NNFMLoss(torch.full((2, 3), float("nan"))), NonFiniteError, "style_features contains NaN or inf"),
     ],
 )
 def test_errors(call, exc, msg):
