@@ -21,7 +21,7 @@ def git_commit() -> str | None:
 
 def machine() -> dict[str, Any]:
     """The bench suite's machine description, plus the commit, the memory and the device."""
-    from pointstyle.apps.bench import machine_info
+    from pointstyle.apps.runs import machine_info
 
     mem = None
     try:
@@ -33,7 +33,7 @@ def machine() -> dict[str, Any]:
 
 def peak_rss_gib() -> float:
     """Peak resident memory of this process so far, GiB (``VmHWM``; ``ru_maxrss`` survives exec on Linux)."""
-    from pointstyle.apps.bench import peak_rss_gib as _peak
+    from pointstyle.apps.runs import peak_rss_gib as _peak
 
     return _peak()
 

@@ -375,3 +375,81 @@ def test_mixin_example_on_meshes_keeps_the_surface_watertight(tmp_path):
     assert rec["watertight"] == {"before": True, "after": True} and rec["flipped_faces"]["after"] == 0
     back = load_mesh(tmp_path / "mx" / "mixin_2^8.ply")
     assert back.is_watertight and len(back.faces) == 5120
+
+
+# ---------------------------------------------------------------------------- the back-off of offsets
+def _dent(scale: float = 1.5):
+    """An icosphere and offsets that push one vertex through the middle (its faces flip at full length)."""
+    m = trimesh.creation.icosphere(subdivisions=2)
+    v = np.asarray(m.vertices, dtype=np.float64)
+    offsets = np.zeros_like(v)
+    offsets[0] = -scale * v[0]
+    return v, np.asarray(m.faces), offsets
+
+
+def test_back_off_keeps_the_largest_halving_that_flips_nothing():
+    v, f, offsets = _dent()
+    assert M.flipped_faces(v, v + offsets, f) > 0
+    kept = M.back_off(v, f, offsets)
+    assert 0 < kept.scale < 1 and np.log2(kept.scale) == int(np.log2(kept.scale))  # a power of two
+    assert M.flipped_faces(v, v + kept.scale * offsets, f) == 0  # this one flips nothing
+    assert M.flipped_faces(v, v + 2 * kept.scale * offsets, f) > 0  # the one before it did
+    np.testing.assert_array_equal(kept.vertices, v + kept.scale * offsets)
+    assert kept.flipped == 0 and kept.added == 0 and kept.pairs_before == kept.pairs_after == set()
+    info = kept.summary(v, f, kept.scale * offsets)
+    assert info["offset_scale"] == kept.scale and info["flipped_faces"] == {"before": 0, "after": 0}
+    assert info["watertight"] == {"before": True, "after": True}
+    assert info["offset_max_over_diagonal"] == pytest.approx(
+        np.linalg.norm(kept.scale * offsets[0]) / np.linalg.norm(v.max(0) - v.min(0)))
+    small = 1e-3 * offsets  # an offset that flips nothing is kept whole
+    assert M.back_off(v, f, small).scale == 1.0
+
+
+def test_back_off_keeps_nothing_when_every_halving_flips(monkeypatch):
+    v, f, offsets = _dent()
+    monkeypatch.setattr(M, "flipped_faces", lambda before, after, faces: 0 if after is before else 1)
+    kept = M.back_off(v, f, offsets)
+    assert kept.scale == 0.0 and kept.vertices is not None
+    np.testing.assert_array_equal(kept.vertices, v)
+
+
+def test_back_off_refuses_a_self_intersection_the_offsets_add():
+    """Two separate sheets: pushing one through the other adds intersecting face pairs; the back-off halves
+    until it adds none (the sheets stay apart)."""
+    a = trimesh.creation.box(extents=(1.0, 1.0, 0.1))
+    b = a.copy()
+    b.apply_translation((0.0, 0.0, 0.4))
+    both = trimesh.util.concatenate([a, b])
+    v, f = np.asarray(both.vertices), np.asarray(both.faces)
+    offsets = np.zeros_like(v)
+    offsets[len(a.vertices):, 2] = -0.4  # the upper box down onto the lower one
+    assert M.new_self_intersections(set(), M.self_intersection_pairs(v + offsets, f), f)
+    kept = M.back_off(v, f, offsets)
+    assert 0 < kept.scale < 1 and kept.added == 0
+    assert not M.new_self_intersections(set(), M.self_intersection_pairs(kept.vertices, f), f)
+
+
+def test_stylize_backs_off_offsets_that_flip_faces(monkeypatch, stripes_factory):
+    """A method that hands back flipping vertex offsets: stylize scales them back, moves the mesh and its
+    samples by what it kept and records it."""
+    from pointstyle import methods
+    from pointstyle.config import StyleResult
+
+    v, f, offsets = _dent()
+    mesh = trimesh.Trimesh(v, f, process=False)
+
+    def flipping(content, style, **_):
+        return StyleResult(content, [], {}, 0.0, 0.0, "closed-form", vertex_offsets=offsets.copy())
+
+    monkeypatch.setitem(methods._REGISTRY, "flipping", methods.Method("flipping", flipping, "test", settings=(),
+                                                                      iterative=False))
+    r = ps.stylize(mesh, stripes_factory(32, 8), method="flipping", mesh_samples=500)
+    want = M.back_off(v, f, offsets)
+    assert r.info["mesh"]["offset_scale"] == want.scale < 1
+    np.testing.assert_allclose(r.vertex_offsets, want.scale * offsets)
+    np.testing.assert_allclose(np.asarray(r.mesh.vertices), v + want.scale * offsets)
+    samples = M.Mesh.from_trimesh(mesh, kind="trimesh").sample(500, seed=0)
+    np.testing.assert_allclose(r.cloud.xyz.double().numpy(),
+                               samples.cloud.xyz.double().numpy() + samples.matrix() @ (want.scale * offsets),
+                               atol=1e-6)
+    assert M.flipped_faces(v, np.asarray(r.mesh.vertices), f) == 0

@@ -166,17 +166,6 @@ def test_other_settings_run(sphere, style_image, overrides):
         assert "content" in res.losses and "smooth" in res.losses
 
 
-def test_gram_plus_swd_is_the_sum_of_both_normalised_terms():
-    from pointstyle.transfer import style_term as _style_term
-
-    g = torch.Generator().manual_seed(0)
-    target, x = torch.rand(300, 12, generator=g), torch.rand(200, 12, generator=g)
-    cfg = StyleConfig()
-    both = _style_term("gram+swd", target, cfg, 2, 200)(x)
-    parts = _style_term("gram", target, cfg, 2, 200)(x) + _style_term("swd", target, cfg, 2, 200)(x)
-    assert float(both) == pytest.approx(float(parts), rel=1e-6) and float(both) > 0
-
-
 # ---------------------------------------------------------------------------- offsets
 def test_offsets_stay_within_the_limit_and_finite(sphere, style_image):
     limit = 0.01
@@ -238,22 +227,6 @@ def test_bad_run_settings_raise_naming_the_field(field, value, sphere, style_ima
     with pytest.raises(ConfigError, match=field):
         stylize(sphere, style_image, steps=1, progress=False, network="local", style_loss="swd",
                 **{field: value})
-
-
-def test_weights_default_per_network():
-    from pointstyle.errors import ConfigError
-
-    assert StyleConfig(network="patch").resolved_weights() == "none"  # nothing to learn
-    assert StyleConfig(network="pointnet-mw").resolved_weights() == "trained"
-    assert StyleConfig().resolved_weights(image_style=True) == "pretrained"  # vgg19 for an image style
-    assert StyleConfig().resolved_weights(image_style=False) == "trained"  # local for a cloud style
-    assert StyleConfig(weights="random").resolved_weights() == "random"
-    with pytest.raises(ConfigError, match="weights must be one of None, 'pretrained', 'trained', 'random', 'none'"):
-        StyleConfig(weights="imagenet")
-    for network, weights in (("vgg19", "trained"), ("patch", "random"), ("local", "pretrained"),
-                             ("pointnet-mw", "none")):
-        with pytest.raises(ConfigError, match=rf"network '{network}' cannot have weights='{weights}'"):
-            StyleConfig(network=network, weights=weights)
 
 
 def test_random_vgg19_is_random_and_seeded(sphere, style_image):
@@ -390,26 +363,6 @@ def test_offsets_far_from_the_origin_move_points_by_a_fraction_of_the_diagonal(s
 
 
 # ---------------------------------------------------------------------------- image styles on their grid
-def test_image_style_grid_rule():
-    """One stencil step is one style pixel at style_scale, unless the points are sparser: then the
-    image is box-reduced to the point spacing; a large grid is cropped to its centre."""
-    from pointstyle.grid import flat_cloud_to_image
-    from pointstyle.io import image_to_cloud
-    from pointstyle.prepare import image_pitch, prepare_image_style
-
-    img = (np.random.default_rng(0).random((64, 96, 3)) * 255).astype(np.uint8)
-    flat = image_to_cloud(img)
-    pitch = image_pitch(64, 96, 2.5)
-    assert pitch == pytest.approx(2.5 / np.hypot(95, 63))
-    s, step = prepare_image_style(flat, pitch / 10, 2.5, 10 ** 6)  # dense points: the image as it is
-    assert step == pytest.approx(pitch) and len(s) == 64 * 96
-    assert np.abs(flat_cloud_to_image(s) * 255 - img).max() < 1e-3
-    s, step = prepare_image_style(flat, 4 * pitch, 2.5, 10 ** 6)  # sparse points: reduced 4x by area
-    assert step == pytest.approx(4 * pitch) and len(s) == 16 * 24
-    reduced = flat_cloud_to_image(s)
-    np.testing.assert_allclose(reduced[0, 0], img[:4, :4].reshape(-1, 3).mean(0) / 255, atol=1e-4)
-    s, step = prepare_image_style(flat, pitch, 2.5, 1000)  # cropped, pitch kept
-    assert len(s) <= 1000 and step == pytest.approx(pitch)
 
 
 def test_vgg19_reads_an_image_style_on_its_grid(sphere, style_image):
@@ -421,12 +374,6 @@ def test_vgg19_reads_an_image_style_on_its_grid(sphere, style_image):
     assert res.info["kernel_step"] == pytest.approx(expected, rel=0.05)
     assert res.info["network_init"] == "pretrained"
     assert res.history[-1] < res.history[0]
-
-
-@pytest.mark.parametrize("bad", ["w", "xy", [1, 0], [0, 0, 0], [float("nan"), 0, 1]])
-def test_bad_direction_names_the_field(bad):
-    with pytest.raises(ConfigError, match="direction"):
-        StyleConfig(direction=bad)
 
 
 def test_direction_turns_the_frames(sphere):

@@ -56,17 +56,22 @@ the sweep goes on. Only the driver writes files, each atomically (temporary
 file, then rename), after its run has ended, so Ctrl-C (or a killed worker)
 never leaves a half-written run; an interrupted run is not recorded.
 
-Same table from any executor: each run sets ``torch.set_num_threads(threads)``
-(``threads`` from the config, default 1) because torch's results depend on the
-thread count (by a few units in the 6th digit, then L-BFGS drifts); with the same
-``threads``, in-process, pool and Ray give bit-identical ``runs.csv`` rows
-apart from :data:`TIMING_COLUMNS`. ``workers`` defaults to the cores divided by
-``threads``, so the cores are not oversubscribed.
+Same table from any executor: in-process, pool and Ray give bit-identical
+``runs.csv`` rows apart from :data:`TIMING_COLUMNS`. pointstyle's own method
+gives the same bytes at any thread count (``StyleConfig.deterministic``); each
+run still sets ``torch.set_num_threads(threads)`` (``threads`` from the config,
+default 1), so that the runs share the cores as planned and the baselines, whose
+reductions are not all thread-count free, are compared at one setting.
+``workers`` defaults to the cores divided by ``threads``, so the cores are not
+oversubscribed.
+
+The pieces a sweep shares with the bench (scoring, classifying, records, peak
+memory, the machine, CSV and charts) are :mod:`pointstyle.apps.runs`; the named
+pairs are :mod:`pointstyle.data.pairs`.
 """
 
 from __future__ import annotations
 
-import csv
 import hashlib
 import io
 import itertools
@@ -86,6 +91,8 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, Optional, Sequence, Union
 
 from ..errors import ConfigError, MissingDependencyError
+from .runs import (classify, machine_info, peak_rss_gib, pyplot, read_record, reset_peak_memory, save_figure,
+                   score, write_csv)
 
 __all__ = ["load_config", "plan", "run_sweep", "execute_run", "report", "SweepConfig", "Run", "TIMING_COLUMNS",
            "RUN_KEYS", "SWEEP_KEYS"]
@@ -97,6 +104,9 @@ RUN_KEYS = ("pair", "points", "method")
 #: runs.csv columns that depend on the machine, the worker or the moment, not on the settings
 TIMING_COLUMNS = ("seconds", "setup_seconds", "optimise_seconds", "step_seconds", "peak_rss_gib", "worker")
 #: result columns of runs.csv (after the settings)
+#: the figures of a run's record (:func:`pointstyle.apps.runs.score`, content normals not re-estimated)
+SCORE_COLUMNS = ("palette_ratio", "pattern", "texture", "texture_ratio", "luminance_corr", "chamfer_rel",
+                 "hausdorff_rel")
 RESULT_COLUMNS = ("status", "stop_reason", "steps_run", "final_loss", "palette_ratio", "pattern", "texture",
                   "texture_ratio", "luminance_corr", "chamfer_rel", "hausdorff_rel", "error_type", "error")
 _FLOAT_FIELDS = ("style_weight", "content_weight", "palette_weight", "smooth_weight", "offset_smooth_weight", "lr",
@@ -386,16 +396,6 @@ def select(runs: Sequence[Run], only: Optional[Mapping[str, Sequence[str]]] = No
 
 
 # ----------------------------------------------------------------------------- one run (any process)
-def _reset_peak_memory() -> bool:
-    """Reset this process's peak RSS (Linux ``clear_refs``), so a pool worker reports each run's own peak."""
-    try:
-        with open("/proc/self/clear_refs", "w") as f:
-            f.write("5")
-        return True
-    except OSError:
-        return False
-
-
 def _png_bytes(image) -> bytes:
     from PIL import Image
 
@@ -413,7 +413,6 @@ def execute_run(task: dict[str, Any]) -> dict[str, Any]:
     (also when the optimiser stopped with ``"interrupted"``) raises
     :class:`KeyboardInterrupt`, so an interrupted run is never recorded.
     """
-    import numpy as np
     import torch
 
     from .._version import __version__
@@ -422,7 +421,7 @@ def execute_run(task: dict[str, Any]) -> dict[str, Any]:
     threads = int(s.pop("threads", 1))
     old_threads = torch.get_num_threads()
     torch.set_num_threads(threads)
-    scoped = _reset_peak_memory()
+    scoped = reset_peak_memory()
     t0 = time.perf_counter()
     record: dict[str, Any] = {"key": task["key"], "label": Run(**{k: task[k] for k in ("key", "settings", "labels")}
                                                                ).label,
@@ -444,27 +443,19 @@ def execute_run(task: dict[str, Any]) -> dict[str, Any]:
             return {"record": {**record, "status": "error", "error_type": type(exc).__name__,
                                "error": " ".join(str(exc).split()) or type(exc).__name__,
                                "traceback": "\n".join(tb[-12:]), "seconds": time.perf_counter() - t0,
-                               "peak_rss_gib": _peak()}, "ply": None, "png": None}
+                               "peak_rss_gib": peak_rss_gib()}, "ply": None, "png": None}
     finally:
         torch.set_num_threads(old_threads)
-
-
-def _peak() -> float:
-    from .bench import peak_rss_gib
-
-    return peak_rss_gib()
 
 
 def _execute(task: dict, s: dict, record: dict, t0: float, scoped: bool) -> dict[str, Any]:
     import numpy as np
 
-    from .. import metrics
-    from ..data.pairs import load_pair
-    from .bench import classify
     from ..config import StyleConfig
+    from ..data.pairs import load_pair
     from ..io import save
     from ..render import render_views
-    from ..stylize import evaluate_result, stylize
+    from ..stylize import stylize
 
     method = s.pop("method")
     pair = s.pop("pair")
@@ -487,10 +478,8 @@ def _execute(task: dict, s: dict, record: dict, t0: float, scoped: bool) -> dict
                     or v is None}}
     if task.get("score", True) and rec["status"] != "nan":
         cfg = result.config if isinstance(result.config, StyleConfig) else None
-        m = evaluate_result(content, style, result.cloud, cfg)
-        rec.update({k: float(m[k]) for k in ("palette_ratio", "pattern", "texture", "texture_ratio")})
-        rec.update({k: float(v) for k, v in metrics.content_preservation(content, result.cloud, normals=False).items()
-                    if k in ("luminance_corr", "chamfer_rel", "hausdorff_rel")})
+        figures = score(content, style, result.cloud, cfg, normals=False)
+        rec.update({k: figures[k] for k in SCORE_COLUMNS})
     size = int(task.get("render_size", 160))
     png = _png_bytes(np.concatenate(render_views(result.cloud, size=size), axis=1))
     with tempfile.TemporaryDirectory(prefix="pointstyle-sweep-") as tmp:
@@ -499,7 +488,7 @@ def _execute(task: dict, s: dict, record: dict, t0: float, scoped: bool) -> dict
         ply = path.read_bytes()
     rec["seconds"] = time.perf_counter() - t0
     rec["run_seconds"] = seconds_run
-    rec["peak_rss_gib"] = _peak()
+    rec["peak_rss_gib"] = peak_rss_gib()
     rec["peak_rss_scope"] = "run" if scoped else "process"
     return {"record": rec, "ply": ply, "png": png}
 
@@ -653,13 +642,7 @@ def _commit(out: Path, res: dict[str, Any]) -> None:
 
 
 def _read_record(out: Path, key: str) -> Optional[dict[str, Any]]:
-    p = out / "runs" / f"{key}.json"
-    if not p.exists():
-        return None
-    try:
-        return json.loads(p.read_text())
-    except (OSError, ValueError):
-        return None
+    return read_record(out / "runs" / f"{key}.json")
 
 
 def _cores() -> int:
@@ -763,7 +746,6 @@ def run_sweep(config: Union[PathLike, Mapping[str, Any]], out_dir: PathLike, *, 
 
 
 def _write_meta(out: Path, cfg: SweepConfig, runs: list[Run]) -> None:
-    from .bench import machine_info
     from ..ops.files import write_json
 
     write_json({"name": cfg.name, "description": cfg.description, "config": cfg.raw, "threads": cfg.threads,
@@ -781,8 +763,6 @@ def _cell(v: Any) -> Any:
 
 def report(out: PathLike, cfg: SweepConfig, runs: Sequence[Run]) -> dict[str, Optional[Path]]:
     """Rewrite ``runs.csv``, ``sheet.png`` and ``heatmap.png`` from the records of ``runs`` found in ``out``."""
-    from ..ops.files import atomic_write
-
     out = Path(out)
     recs = [(r, _read_record(out, r.key)) for r in runs]
     recs = [(r, rec) for r, rec in recs if rec is not None]
@@ -800,11 +780,7 @@ def report(out: PathLike, cfg: SweepConfig, runs: Sequence[Run]) -> dict[str, Op
         row.update({k: _cell(r.settings.get(k)) for k in setting_keys})
         row.update({k: _cell(rec.get(k)) for k in RESULT_COLUMNS + TIMING_COLUMNS})
         rows.append(row)
-    csv_path = out / "runs.csv"
-    with atomic_write(csv_path, force=True) as tmp, open(tmp, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=columns)
-        w.writeheader()
-        w.writerows(rows)
+    csv_path = write_csv(out / "runs.csv", columns, rows)
     if not recs:
         return {"csv": csv_path, "sheet": None, "heatmap": None}
     layout = [p for p in _layout(cfg, runs)  # panels with no record (not selected yet) are left out
@@ -927,14 +903,9 @@ def contact_sheet(out: Path, layout: list[dict], recs: dict[str, dict], cfg: Swe
 
 def heatmap(layout: list[dict], recs: dict[str, dict], cfg: SweepConfig, path: Path) -> Path:
     """The chosen metric (mean over the runs of a cell, e.g. seeds) over each panel's rows x columns."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
 
-    from ..ops.files import atomic_write
-
+    plt = pyplot()
     n = len(layout)
     ncols = min(n, 4)
     nrows = math.ceil(n / ncols)
@@ -974,12 +945,7 @@ def heatmap(layout: list[dict], recs: dict[str, dict], cfg: SweepConfig, path: P
     if im is not None:
         fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.8, label=cfg.metric)
     fig.suptitle(f"{cfg.name}: {cfg.metric}", fontsize=10)
-    try:
-        with atomic_write(path, force=True, what="heatmap") as tmp:
-            fig.savefig(tmp, dpi=110, format="png", bbox_inches="tight")
-    finally:
-        plt.close(fig)
-    return path
+    return save_figure(fig, path, what="heatmap", dpi=110, format="png", bbox_inches="tight")
 
 
 def parse_only(items: Optional[Sequence[str]]) -> Optional[dict[str, list[str]]]:

@@ -167,7 +167,8 @@ class MeshOffsets:
         from ..mesh import face_normals
 
         surface = self.surface
-        vertex_offsets = (self.vertex_displacement(self.limit).double().cpu() * scale).numpy()
+        with torch.no_grad():
+            vertex_offsets = (self.vertex_displacement(self.limit).double().cpu() * scale).numpy()
         moved_v = surface.mesh.vertices + vertex_offsets
         xyz = (content.xyz.double() + torch.from_numpy(surface.matrix() @ vertex_offsets)).to(dtype)
         normals = torch.from_numpy(face_normals(moved_v, surface.mesh.faces)[surface.face]).to(dtype)

@@ -13,7 +13,7 @@ from pointstyle.apps import sweep
 from pointstyle.apps.cli import main
 from pointstyle.errors import ConfigError
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 # two runs that work and one whose tap the network does not have (fails when it runs)
 TOML = """

@@ -1,63 +1,16 @@
-"""The benchmark suite: failure classification, Pareto front, a tiny suite end to end (with resume)."""
+"""The benchmark suite: a tiny suite end to end (with resume), its charts and its command."""
 
 from __future__ import annotations
 
 import csv
 import importlib.util
 import json
-from types import SimpleNamespace
 
-import numpy as np
 import pytest
-import torch
 
-from pointstyle import PointCloud
-from pointstyle.apps.bench import Suite, classify, pareto_front, run_suite
-from pointstyle.data.pairs import pairs
+from pointstyle.apps.bench import Suite, run_suite
 from pointstyle.apps.cli import main
 from pointstyle.errors import ConfigError
-
-
-def _cloud(n=400, seed=0):
-    rng = np.random.default_rng(seed)
-    x = rng.normal(size=(n, 3))
-    x /= np.linalg.norm(x, axis=1, keepdims=True)
-    return PointCloud.create(torch.tensor(x), torch.tensor(x), torch.tensor(rng.random((n, 3))))
-
-
-def test_classify_names_each_failure():
-    c = _cloud()
-    assert classify(c, c, [3.0, 2.0, 1.0]) == "ok"
-    bad = c.rgb.clone()
-    bad[5, 1] = float("nan")  # a PointCloud refuses NaN, so a duck-typed result stands in
-    assert classify(c, SimpleNamespace(xyz=c.xyz, normals=c.normals, rgb=bad)) == "nan"
-    assert classify(c, c, [1.0, 2.0, 5.0]) == "diverged"
-    assert classify(c, c, [1.0, float("inf")]) == "diverged"
-    noise = torch.tensor(np.random.default_rng(1).normal(size=(len(c), 3)))  # a fuzzy ball around the shape
-    assert classify(c, PointCloud(noise, c.normals, c.rgb)) == "noise-sphere"
-    slightly = c.xyz + 1e-3
-    assert classify(c, PointCloud(slightly, c.normals, c.rgb)) == "ok"
-    flat = torch.full_like(c.rgb, 0.4) + 1e-4 * torch.rand(c.rgb.shape, dtype=c.rgb.dtype)
-    assert classify(c, PointCloud(c.xyz, c.normals, flat)) == "collapsed"
-
-
-def test_pareto_front():
-    pts = [(1.0, 5.0), (2.0, 3.0), (3.0, 4.0), (4.0, 1.0), (2.0, 3.0 + 1e-9), (float("nan"), 0.0)]
-    assert pareto_front(pts) == [0, 1, 3]
-    assert pareto_front([]) == []
-
-
-def test_pairs_are_smooth_contents_and_textured_styles():
-    got = pairs(["blob-stripes", "torus-ihc"], points=500)
-    assert [g[0] for g in got] == ["blob-stripes", "torus-ihc"]
-    for _, content, style in got:
-        assert len(content) == 500 and len(style) > 10_000
-    (_, _, cells), = pairs(["torus-cells"], points=500)  # a coloured cloud as the style, not an image
-    from pointstyle.grid import is_flat
-
-    assert not is_flat(cells) and len(cells) == 20000 and float(cells.rgb.std(0).sum()) > 0.3
-    with pytest.raises(ConfigError, match="unknown pair"):
-        pairs(["nope"])
 
 
 TINY = Suite(pairs=("blob-stripes",), sizes=(300,), steps=10, methods=("pointstyle", "reinhard"),
@@ -125,30 +78,3 @@ def test_only_runs_the_named_experiments_and_refuses_unknown_ones(tmp_path):
     assert len(lines) == 1 and summary["scaling"] == [] and summary["stability"] == []
     with pytest.raises(ConfigError, match="--only"):
         run_suite(suite, tmp_path / "o", only=["speed"])
-
-
-def test_a_worker_reports_its_own_peak_memory_not_its_parents():
-    import subprocess
-    import sys
-
-    from pointstyle.apps.bench import peak_rss_gib
-
-    big = np.ones(60_000_000)  # 480 MB touched in this (parent) process
-    parent = peak_rss_gib()
-    out = subprocess.run([sys.executable, "-c", "from pointstyle.apps.bench import peak_rss_gib; print(peak_rss_gib())"],
-                         capture_output=True, text=True, timeout=120)
-    child = float(out.stdout.strip().splitlines()[-1])
-    assert 0.01 < child < parent - 0.3, (child, parent)
-    del big
-
-
-def test_bricks_image_has_courses_and_mortar():
-    from pointstyle.data.make_demo import bricks_image
-
-    img = bricks_image(256, brick=(48, 20), mortar=3).astype(float) / 255
-    mortar = np.array([0.84, 0.8, 0.72])
-    assert np.allclose(img[0, :], mortar, atol=0.01)  # a bed joint on the first rows
-    assert np.allclose(img[10, 0:3], mortar, atol=0.01)  # a head joint at the first course's start
-    assert np.allclose(img[30, 24:27], mortar, atol=0.01)  # the next course is offset by half a brick
-    brick = img[10, 10]
-    assert brick[0] > 0.4 and brick[0] > 2 * brick[2]  # red-brown

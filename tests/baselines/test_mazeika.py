@@ -22,7 +22,7 @@ def _reference():
 
     name = "_pointstyle_tests_losses_reference"
     if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, pathlib.Path(__file__).parent / "losses" / "reference.py")
+        spec = importlib.util.spec_from_file_location(name, pathlib.Path(__file__).parents[1] / "losses" / "reference.py")
         mod = importlib.util.module_from_spec(spec)
         sys.modules[name] = mod
         spec.loader.exec_module(mod)

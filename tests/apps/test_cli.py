@@ -406,22 +406,6 @@ def test_user_errors_print_one_line_and_exit_2(tmp_path, inputs, capsys, monkeyp
     assert "Traceback" in capsys.readouterr().err
 
 
-def test_every_error_class_keeps_its_builtin():
-    """Callers' ``except ValueError`` / ``except TypeError`` keep working: each class subclasses the built-in
-    it stands for."""
-    from pointstyle import errors
-
-    for name in errors.__all__:
-        assert issubclass(getattr(errors, name), errors.PointstyleError), name
-    assert issubclass(errors.InputError, ValueError) and issubclass(errors.ConfigError, ValueError)
-    assert issubclass(errors.InputTypeError, TypeError) and issubclass(errors.UnknownSettingError, TypeError)
-    assert issubclass(errors.FileFormatError, ValueError) and issubclass(errors.NonFiniteError, ValueError)
-    assert issubclass(errors.InputFileNotFoundError, FileNotFoundError)
-    assert issubclass(errors.OutputError, OSError) and issubclass(errors.OutputExistsError, FileExistsError)
-    assert issubclass(errors.OutputFormatError, ValueError)
-    assert issubclass(errors.MissingDependencyError, ImportError)
-
-
 def test_cli_direction_and_palette_weight_reach_the_config(tmp_path):
     from pointstyle.apps.cli import _config_from_args, build_parser
 
