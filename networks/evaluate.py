@@ -29,10 +29,10 @@ from typing import Any, Optional, Sequence, Union
 import numpy as np
 import torch
 
+from ..errors import ConfigError
 from . import card as _card
 from . import load, read_weights
 from . import data as D
-from ..errors import ConfigError
 from .train import Heads, features, head_taps, pooled, prepare_input
 
 __all__ = ["EVAL_SEED", "evaluate", "probe_accuracy"]

@@ -40,9 +40,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from ..errors import ConfigError, InputError, OutputError, OutputExistsError
-from ..ops import geometry
 from ..cloud import PointCloud
+from ..errors import ConfigError, OutputError, OutputExistsError
+from ..ops import geometry
 from ..ops.geometry import Neighbourhoods
 from . import _REGISTRY, trainable
 from . import data as D

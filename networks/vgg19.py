@@ -61,8 +61,8 @@ import torch
 from scipy.spatial import cKDTree
 
 from ..cloud import PointCloud
-from ..ops.determinism import gather_rows
 from ..errors import ConfigError, InputError
+from ..ops.determinism import gather_rows
 from ..ops.geometry import default_up, parse_direction, point_spacing, tangent_field
 from .base import TapNetwork
 

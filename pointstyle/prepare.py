@@ -16,10 +16,10 @@ import warnings
 import numpy as np
 import torch
 
-from .ops import geometry
 from .cloud import PointCloud
 from .errors import InputError
 from .grid import flat_cloud_to_image, is_flat
+from .ops import geometry
 
 __all__ = ["normalise_cloud", "sampling_regularity", "prepare_style", "prepare_image_style", "image_pitch", "resample_flat"]
 

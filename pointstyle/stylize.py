@@ -11,10 +11,10 @@ import dataclasses
 from typing import Any, Optional
 
 from . import methods
-from .ops import geometry
 from .config import StyleConfig, StyleResult
 from .errors import ConfigError, InputError, UnknownSettingError
 from .io import as_cloud, as_mesh, is_mesh_input
+from .ops import geometry
 from .prepare import normalise_cloud, prepare_style, sampling_regularity
 
 __all__ = ["stylize", "evaluate_result"]

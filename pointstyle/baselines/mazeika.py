@@ -57,11 +57,11 @@ from typing import Any, Optional
 import numpy as np
 import torch
 
-from ..ops import geometry
 from .._version import __version__
 from ..cloud import PointCloud
 from ..config import StyleResult
 from ..errors import ConfigError, InputError, InputTypeError
+from ..ops import geometry
 from ..optim import minimise
 
 __all__ = ["MazeikaConfig", "mazeika_transfer", "mazeika_style_loss", "layer_features", "LOSSES", "INITS", "OPTIMISE"]

@@ -35,8 +35,8 @@ import torch
 from scipy.spatial import cKDTree
 
 from ..cloud import PointCloud
-from . import _checks as chk
 from ..errors import InputError
+from . import _checks as chk
 from ._checks import ArrayLike
 
 __all__ = ["lab", "palette_distance", "variogram", "pattern_distance", "local_statistics", "texture_distance",

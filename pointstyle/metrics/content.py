@@ -9,8 +9,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..cloud import PointCloud
-from . import _checks as chk
 from ..errors import InputError
+from . import _checks as chk
 
 __all__ = ["content_preservation"]
 

@@ -17,8 +17,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..cloud import PointCloud
-from . import _checks as chk
 from ..errors import InputError
+from . import _checks as chk
 from ._checks import ArrayLike
 from .colour import neighbour_difference
 

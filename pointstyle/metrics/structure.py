@@ -62,8 +62,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..cloud import PointCloud
-from . import _checks as chk
 from ..errors import InputError
+from . import _checks as chk
 
 __all__ = ["surface_patches", "patch_sets", "patch_distance", "structure_distance", "STRUCTURE_SCALES"]
 

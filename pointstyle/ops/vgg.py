@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import os
 import threading
-from typing import Any, Optional, Sequence, Union
+from typing import Any, Sequence, Union
 
 import torch
 
