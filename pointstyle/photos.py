@@ -28,7 +28,7 @@ from typing import Any, Callable, Optional, Sequence, Union
 
 import numpy as np
 
-from . import __version__
+from ._version import __version__
 from .capture import Capture, read_capture
 from .errors import InputError, OutputError
 
