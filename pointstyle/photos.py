@@ -80,6 +80,14 @@ def _stage_done(folder: Path, key: str, files: Sequence[str]) -> bool:
         return False
 
 
+def _stage_key(folder: Path) -> Optional[str]:
+    """The settings key a stage folder was made with (None: no finished stage there)."""
+    try:
+        return json.loads((folder / "stage.json").read_text()).get("key")
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
 def _write_stage(folder: Path, key: str, record: dict[str, Any]) -> None:
     from .ops.files import write_json
 
@@ -120,7 +128,7 @@ def _sheet(rows: Sequence[Sequence[np.ndarray]], labels: Sequence[str], caption:
 
 def photos(capture: Union[Capture, PathLike], style: Any, out: PathLike, *, reconstruct_settings: Optional[dict] = None,
            style_settings: Optional[dict] = None, preview_scale: Optional[float] = None, sheet_views: int = 4,
-           progress: bool = False) -> PhotosResult:
+           progress: bool = False, force: bool = False) -> PhotosResult:
     """Photos to stylised previews: reconstruct, stylise, render back into every photo (see the module docstring).
 
     Args:
@@ -132,10 +140,12 @@ def photos(capture: Union[Capture, PathLike], style: Any, out: PathLike, *, reco
         preview_scale: size of the previews relative to the photos (default: at most 1024 px across).
         sheet_views: how many views the sheet shows (spread over the capture).
         progress: one line per stage (and the stylisation's progress bar).
+        force: replace a stage's outputs in ``out`` that were made with other settings; without it such a
+            stage is an :class:`~pointstyle.errors.OutputError` before any work (nothing is overwritten).
 
     Raises:
         InputError, FileFormatError: a bad capture or style, before any work.
-        OutputError: ``out`` cannot be written.
+        OutputError: ``out`` cannot be written, or holds stages of other settings (without ``force``).
     """
     from . import io as ps_io
     from .ops.files import check_folder
@@ -163,15 +173,24 @@ def photos(capture: Union[Capture, PathLike], style: Any, out: PathLike, *, reco
         preview_scale = min(1.0, 1024 / max(cap.size))
     if not 0.05 <= float(preview_scale) <= 1.0:
         raise InputError(f"preview_scale must be from 0.05 to 1, got {preview_scale}")
-    out.mkdir(parents=True, exist_ok=True)
     folders = {name: out / name for name in ("reconstruction", "stylised", "previews")}
+    fp = capture_fingerprint(cap)
+    rkey = _key(stage="reconstruction", capture=fp, settings=asdict(rcfg), version=__version__)
+    skey = _key(stage="stylised", rec=rkey, style=style_id, settings=scfg, version=__version__)
+    pkey = _key(stage="previews", styled=skey, scale=preview_scale, sheet=sheet_views, version=__version__)
+    if not force:  # a stage made with other settings is a result the user has: not replaced without --force
+        for (name, folder), key in zip(folders.items(), (rkey, skey, pkey)):
+            made = _stage_key(folder)
+            if made is not None and made != key:
+                raise OutputError(f"--out {out}: {name}/ holds a result made with other settings (or another "
+                                  f"capture or style); pass force=True (--force) to replace it, or choose another "
+                                  f"--out")
+    out.mkdir(parents=True, exist_ok=True)
     for f in folders.values():
         f.mkdir(exist_ok=True)
-    fp = capture_fingerprint(cap)
     result = PhotosResult(out, folders["reconstruction"], folders["stylised"], folders["previews"])
 
     # 1. reconstruction
-    rkey = _key(stage="reconstruction", capture=fp, settings=asdict(rcfg), version=__version__)
     rdir = folders["reconstruction"]
     t = time.perf_counter()
     if _stage_done(rdir, rkey, ("cloud.ply", "mesh.ply", "arrays.npz")):
@@ -190,7 +209,6 @@ def photos(capture: Union[Capture, PathLike], style: Any, out: PathLike, *, reco
     vertices, faces = arrays["vertices"], arrays["faces"]
 
     # 2. stylisation of the dense cloud
-    skey = _key(stage="stylised", rec=rkey, style=style_id, settings=scfg, version=__version__)
     sdir = folders["stylised"]
     t = time.perf_counter()
     if _stage_done(sdir, skey, ("cloud.ply", "mesh.ply")):
@@ -213,7 +231,6 @@ def photos(capture: Union[Capture, PathLike], style: Any, out: PathLike, *, reco
     result.seconds["stylised"] = round(time.perf_counter() - t, 2)
 
     # 3. previews from every photo's own camera
-    pkey = _key(stage="previews", styled=skey, scale=preview_scale, sheet=sheet_views, version=__version__)
     pdir = folders["previews"]
     t = time.perf_counter()
     names = [f"{n}.png" for n in cap.names]

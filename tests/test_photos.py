@@ -11,7 +11,7 @@ from PIL import Image
 
 import pointstyle
 from pointstyle.capture import read_capture
-from pointstyle.errors import InputError, InputFileNotFoundError
+from pointstyle.errors import InputError, InputFileNotFoundError, OutputError
 from pointstyle.photos import photos
 from pointstyle.reconstruct.synthetic import synthetic_capture
 
@@ -79,8 +79,12 @@ def test_a_rerun_reuses_every_stage_and_a_new_style_setting_only_redoes_what_fol
     again = photos(capture, style_png, out, reconstruct_settings=RECON, style_settings=STYLE, preview_scale=1.0)
     assert again.reused == ["reconstruction", "stylised", "previews"]
     before = (out / "stylised" / "cloud.ply").read_bytes()
+    with pytest.raises(OutputError, match=r"stylised/ holds a result made with other settings"):
+        photos(capture, style_png, out, reconstruct_settings=RECON, style_settings={**STYLE, "seed": 5},
+               preview_scale=1.0)
+    assert (out / "stylised" / "cloud.ply").read_bytes() == before  # refused: nothing replaced
     other = photos(capture, style_png, out, reconstruct_settings=RECON, style_settings={**STYLE, "seed": 5},
-                   preview_scale=1.0)
+                   preview_scale=1.0, force=True)
     assert other.reused == ["reconstruction"]
     assert (out / "stylised" / "cloud.ply").read_bytes() != before
 

@@ -4,6 +4,8 @@
                         [--style-scale X] [--offsets] [--render OUT.png] [--force]
     pointstyle demo --out DIR [--steps N] [--force]
     pointstyle render CLOUD --output X.png [--force]
+    pointstyle reconstruct CAPTURE --output CLOUD.ply [--mesh MESH.glb] [--resolution N] [--force]
+    pointstyle photos CAPTURE STYLE --out DIR [--steps N] [--resolution N] [--force]
     pointstyle bench --suite quick|full --out DIR
     pointstyle sweep CONFIG.toml --out DIR [--workers N] [--ray ADDRESS|local] [--only K=V] [--limit N]
     pointstyle networks train NAME [--minutes M] [--seed S] [--out DIR] [--force]
@@ -263,6 +265,54 @@ def _cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_reconstruct(args: argparse.Namespace) -> int:
+    from ..capture import read_capture
+    from ..io import save
+    from ..reconstruct import ReconstructConfig, reconstruct
+
+    output = Path(args.output)
+    mesh_path = Path(args.mesh) if args.mesh else None
+    summary_path = output.with_suffix(".json")
+    _check(output, "--output", args.force, CLOUD_OUT_EXTS)
+    _check(mesh_path, "--mesh", args.force, MESH_OUT_EXTS)
+    _check(summary_path, "--output's summary", args.force, JSON_EXTS)
+    _check_distinct([("--output", output), ("--mesh", mesh_path), ("--output's summary", summary_path)])
+    kw = {name: getattr(args, name) for name in ("resolution", "image_size") if getattr(args, name) is not None}
+    cfg = ReconstructConfig(**kw)
+    cap = read_capture(args.capture)  # a bad capture fails here, before any work
+    rec = reconstruct(cap, cfg, progress=not args.quiet)
+    mesh = rec.mesh() if mesh_path is not None else None
+    save(rec.cloud, output, force=args.force)
+    if mesh is not None:
+        save(mesh, mesh_path, force=args.force)
+    from dataclasses import asdict
+
+    _write_json({"capture": str(cap.root), "views": len(cap), "points": len(rec.cloud), "faces": int(len(rec.faces)),
+                 "settings": asdict(cfg), "info": rec.info}, summary_path, force=args.force, what="--output's summary")
+    wrote = ", ".join(str(p) for p in (output, mesh_path, summary_path) if p is not None)
+    print(f"wrote {wrote} ({len(rec.cloud)} points, {len(rec.faces)} faces, {rec.info.get('seconds', {}).get('total', 0):.1f} s)")
+    return 0
+
+
+def _cmd_photos(args: argparse.Namespace) -> int:
+    from ..photos import photos
+
+    rs = {name: getattr(args, name) for name in ("resolution", "image_size") if getattr(args, name) is not None}
+    ss = {"steps": args.steps, "seed": args.seed}
+    if args.style_scale is not None:
+        ss["style_scale"] = args.style_scale
+    if args.network is not None:
+        ss["network"] = args.network
+    res = photos(args.capture, args.style, args.out, reconstruct_settings=rs, style_settings=ss,
+                 preview_scale=args.preview_scale, sheet_views=args.sheet_views, progress=not args.quiet,
+                 force=args.force)
+    took = ", ".join(f"{k} {v:.0f} s" for k, v in res.seconds.items())
+    reused = f"; reused: {', '.join(res.reused)}" if res.reused else ""
+    print(f"wrote {res.reconstruction}, {res.stylised} and {res.previews} (sheet: {res.previews / 'sheet.png'}; "
+          f"{took}{reused})")
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from .bench import run_suite
 
@@ -422,6 +472,13 @@ def _add_style_options(p: argparse.ArgumentParser, steps_default: int) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+def _add_reconstruct_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--resolution", type=int, default=None,
+                   help="voxels of the fused surface across the object (default 320; more: finer, slower)")
+    p.add_argument("--image-size", dest="image_size", type=int, default=None,
+                   help="longest side, in pixels, of the photos the depth maps are matched on (default 480)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .._version import __version__
 
@@ -456,6 +513,39 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--size", type=int, default=384)
     r.add_argument("--force", action="store_true")
     r.set_defaults(func=_cmd_render)
+
+    rc = sub.add_parser("reconstruct", help="masked, calibrated photos (IDR or COLMAP layout) -> a coloured cloud "
+                                            "and mesh")
+    rc.add_argument("capture", help="capture folder: images/, mask/ and cameras.npz (IDR), or a COLMAP model")
+    rc.add_argument("--output", "-o", required=True,
+                    help="the dense coloured cloud with normals, .ply / .pcd (a .json summary is written beside it)")
+    rc.add_argument("--mesh", default=None, help="also write the surface mesh (vertex colours): .ply / .obj / .glb / "
+                                                 ".gltf / .off")
+    _add_reconstruct_options(rc)
+    rc.add_argument("--force", action="store_true", help="replace existing outputs")
+    rc.add_argument("--quiet", action="store_true", help="no line per stage")
+    rc.set_defaults(func=_cmd_reconstruct)
+
+    ph = sub.add_parser("photos", help="photos in, stylised previews out: reconstruct, stylise, show the result "
+                                       "from every photo's own camera")
+    ph.add_argument("capture", help="capture folder: images/, mask/ and cameras.npz (IDR), or a COLMAP model")
+    ph.add_argument("style", help="style image (png, jpg) or coloured cloud / mesh")
+    ph.add_argument("--out", required=True,
+                    help="output folder: reconstruction/, stylised/, previews/ (one PNG per photo, sheet.png); "
+                         "a rerun with the same settings reuses each stage")
+    _add_reconstruct_options(ph)
+    ph.add_argument("--steps", type=int, default=150, help="optimiser steps of the stylisation (default 150)")
+    ph.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    ph.add_argument("--style-scale", dest="style_scale", type=float, default=None,
+                    help="size of the style's pattern on the surface (default: the library's)")
+    ph.add_argument("--network", default=None, help="feature network (default: the library's, vgg19 for an image)")
+    ph.add_argument("--preview-scale", dest="preview_scale", type=float, default=None,
+                    help="size of the previews relative to the photos (default: at most 1024 px across)")
+    ph.add_argument("--sheet-views", dest="sheet_views", type=int, default=4, help="views on the sheet (default 4)")
+    ph.add_argument("--force", action="store_true",
+                    help="replace stages in --out made with other settings (kept otherwise)")
+    ph.add_argument("--quiet", action="store_true", help="no line per stage")
+    ph.set_defaults(func=_cmd_photos)
 
     b = sub.add_parser("bench", help="run the benchmark suite: speed vs accuracy, scaling, stability")
     b.add_argument("--suite", default="quick", help="quick (under 10 minutes) or full (hours, resumable)")
