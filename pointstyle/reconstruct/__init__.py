@@ -278,14 +278,7 @@ def reconstruct(capture: Union[Capture, str, "os.PathLike[str]"], config: Option
             filled += int(holes.sum())
         v, f = tsdf.mesh()
         info["hull_filled_views"] = hull_views
-        if os.environ.get("POINTSTYLE_DEBUG_IOU"):
-            second = MeshScene(v, f)
-            info["holes_after_fill"] = int(sum((m & ~second.cast(c).mask).sum() for m, c in zip(masks_f, cams_f)))
     info["filled_pixels"] = filled
-    if os.environ.get("POINTSTYLE_DEBUG_IOU"):
-        sc_dbg = MeshScene(v, f)
-        info["iou_before_clean"] = [round(float((m & h).sum() / max(1, (m | h).sum())), 4) for m, h in
-                                    ((masks_f[i], sc_dbg.cast(c).mask) for i, c in enumerate(cams_f))]
     if not len(f):
         raise ReconstructionError(f"{cap.root}: no surface could be matched between the photos (no view's depth "
                                   f"was confirmed by its neighbours): the photos may lack texture, overlap too "
