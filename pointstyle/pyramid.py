@@ -42,7 +42,7 @@ __all__ = ["Stage", "detail_spacing", "subsample_to", "plan_stages", "DENSER", "
 DENSER = 1.25
 #: the smallest sample a coarse stage runs on (measured on the demo and brick pairs at 100k points:
 #: a 1/16 stage of about 1,300 points cut a run from 41 to 30 s at the same texture and structure;
-#: benchmarks/README.md, "Speed and memory")
+#: benchmarks/CHANGELOG.md, "Cost follows the style's detail")
 MIN_STAGE_POINTS = 1000
 #: fewer steps than this run in one stage (a pyramid needs a budget to share)
 MIN_PYRAMID_STEPS = 10

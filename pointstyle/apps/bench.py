@@ -63,7 +63,7 @@ POINTSTYLE_VARIANTS: dict[str, dict[str, Any]] = {
     "pointstyle-patch": {"network": "patch"},
     "pointstyle-local-random": {"network": "local", "weights": "random"},
     # with free offsets the weight-free pyramid converges faster than the trained network, whose
-    # features also answer to the geometry (README, "Networks the library trains")
+    # features also answer to the geometry (benchmarks/README.md, "Every method on the same pairs")
     "pointstyle-offsets": {"offsets": True, "network": "patch"},
     "pointstyle-offsets-local": {"offsets": True, "network": "local"},
 }

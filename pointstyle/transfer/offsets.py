@@ -76,7 +76,7 @@ class MeshOffsets:
     ``limit`` through a tanh), that normal displacement smoothed over the vertices within a few
     sample spacings, samples moved barycentrically with their face's vertices.
 
-    Why this shape (measured on pyvista's ant and nut; ``benchmarks/README.md#meshes``): a
+    Why this shape (measured on pyvista's ant and nut; ``benchmarks/results/mesh.md`` and ``benchmarks/CHANGELOG.md``): a
     cotangent-Laplacian energy on the heights (:func:`pointstyle.mesh.smoothness_operator`) is
     about ``16 (l / h)^4`` times the cloud's kNN term for the same smooth field (``l`` the mean
     edge, ``h`` the sample spacing) and, on a mesh with slivers, its ``M^-1 L`` reaches 1e5: the
