@@ -162,10 +162,12 @@ def photos(capture: Union[Capture, PathLike], style: Any, out: PathLike, *, reco
     scfg.setdefault("seed", 0)
     style_obj = style
     style_id: Any = repr(style)
+    style_name = type(style).__name__
     if isinstance(style, (str, Path)):
         sp = Path(style)
         style_obj = ps_io.load(sp)  # a bad style fails here, before the reconstruction
         style_id = _file_fingerprint(sp)
+        style_name = sp.name
     from .config import StyleConfig
 
     StyleConfig().replace(**scfg)  # a bad style setting fails here, before the reconstruction
@@ -260,7 +262,7 @@ def photos(capture: Union[Capture, PathLike], style: Any, out: PathLike, *, reco
                 rows.append([cap.image(i, preview_scale), np.where(hit[..., None], rec_img, 1.0), img])
             say(f"photos: preview {i + 1}/{len(cap)}", end="\r")
         say("")
-        caption = (f"{cap.root.name}: {len(cap)} photos -> reconstruction -> stylised with {style_id}, "
+        caption = (f"{cap.root.name}: {len(cap)} photos -> reconstruction -> stylised with {style_name}, "
                    f"shown from the photos' own cameras (pointstyle {__version__})")
         save_png(_sheet(rows, ["photo", "reconstruction", "stylised, over the photo"], caption), pdir / "sheet.png",
                  force=True)
