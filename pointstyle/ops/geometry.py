@@ -32,10 +32,25 @@ __all__ = [
 ]
 
 
+#: above this many points, :func:`estimate_normals` orients a seeded random subset of this size and carries
+#: its signs to every point (open3d's tangent-plane orientation costs 91 s at 1M points, issue 23)
+ORIENT_POINTS = 100_000
+
+
 def estimate_normals(xyz: np.ndarray, k: int = 16) -> np.ndarray:
     """Unit normals of a point set, estimated by PCA over ``k`` neighbours (open3d)
     and oriented consistently over the surface (tangent-plane propagation), then
     flipped as a whole so that most point away from the centroid.
+
+    The plane fit runs on every point. The orientation (a minimum spanning tree
+    over the kNN graph, the costly part) runs on at most :data:`ORIENT_POINTS`
+    points, a seeded random subset, so it follows the scan's own density; every
+    other point takes the sign that agrees with its nearest oriented point. This
+    holds wherever the subset still samples the surface on both sides of a thin
+    part: a sheet thinner than the subset's spacing (about ``sqrt(N / ORIENT_POINTS)``
+    point spacings) can take its other side's signs, as the full orientation can
+    at its own spacing. Open boundaries (a facade scan) are no different from
+    the full orientation: the tree crosses no gap.
 
     Args:
         xyz: ``(N, 3)`` float array.
@@ -54,25 +69,19 @@ def estimate_normals(xyz: np.ndarray, k: int = 16) -> np.ndarray:
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(xyz))
     kk = int(min(k, n))
     pcd.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(knn=kk))
-    if n > kk:
-        # orient on a centred, unit-size copy: open3d builds its graph with qhull, which
-        # loses precision far from the origin and fails on exactly cospherical or
-        # cocircular input (a perfect sphere sample); on failure retry once on a copy
-        # jittered by 1e-5 (same neighbours, same PCA normals); if that fails too
-        # (e.g. collinear points), keep the PCA signs
-        extent = float(np.ptp(xyz, axis=0).max()) or 1.0
-        base = (xyz - xyz.mean(0)) / extent
-        for jitter in (0.0, 1e-5):
-            moved = base + np.random.default_rng(0).normal(scale=jitter, size=base.shape) if jitter else base
-            work = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(moved))
-            work.normals = pcd.normals
-            try:
-                work.orient_normals_consistent_tangent_plane(min(kk, 10))
-            except RuntimeError:
-                continue
-            pcd.normals = work.normals
-            break
     normals = np.asarray(pcd.normals).copy()
+    if n > kk:
+        if n > ORIENT_POINTS:
+            from scipy.spatial import cKDTree
+
+            sub = np.sort(np.random.default_rng(0).choice(n, ORIENT_POINTS, replace=False))
+            oriented = _orient_tangent_plane(xyz[sub], normals[sub], kk)
+            _, near = cKDTree(xyz[sub]).query(xyz, k=1)
+            flip = np.einsum("nd,nd->n", normals, oriented[near]) < 0
+            normals[flip] = -normals[flip]
+            normals[sub] = oriented
+        else:
+            normals = _orient_tangent_plane(xyz, normals, kk)
     out = xyz - xyz.mean(0)
     if np.sum(np.einsum("nd,nd->n", normals, out)) < 0:
         normals = -normals
@@ -81,6 +90,110 @@ def estimate_normals(xyz: np.ndarray, k: int = 16) -> np.ndarray:
     normals[bad] = (0.0, 0.0, 1.0)
     length[bad] = 1.0
     return normals / length
+
+
+def _orient_tangent_plane(xyz: np.ndarray, normals: np.ndarray, k: int) -> np.ndarray:
+    """Hoppe et al.'s orientation (1992): signs propagated over a minimum spanning tree of the
+    symmetric ``k``-nearest-neighbour graph weighted ``1 - |n_i . n_j|``, so a sign crosses where the planes
+    agree best; each connected piece is then turned to face away from the centroid as a whole.
+
+    Written here rather than open3d's ``orient_normals_consistent_tangent_plane`` (the same method) because
+    that one builds its graph with qhull, which on flat scans (a facade: coplanar points) takes minutes even
+    at 30,000 points (``benchmarks/bm_scan.py``) and fails on cospherical input; this is a kNN query,
+    scipy's spanning tree and a pointer-jumping parity pass: near linear, no degenerate case.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
+    from scipy.spatial import cKDTree
+
+    n = len(xyz)
+    kk = int(min(k, 10, n - 1))
+    if kk < 1:
+        return normals.copy()
+    _, nb = cKDTree(xyz).query(xyz, k=kk + 1)
+    i = np.repeat(np.arange(n), kk)
+    j = nb[:, 1:].ravel()
+    keep = j < n  # (fewer neighbours than asked: the tree pads with n)
+    i, j = i[keep], j[keep]
+    lo, hi = np.minimum(i, j), np.maximum(i, j)
+    w = 1.0 - np.abs(np.einsum("nd,nd->n", normals[lo], normals[hi])) + 1e-9  # > 0: zero is no edge
+    g = coo_matrix((w, (lo, hi)), shape=(n, n)).tocsr()  # duplicates (i~j both ways) summed: same order
+    tree = minimum_spanning_tree(g)
+    tree = (tree + tree.T).tocsr()
+    pieces, label = connected_components(tree, directed=False)
+    if pieces > 1:  # join the pieces as Hoppe's Euclidean tree does: each to its nearest other piece
+        tree = tree + _joins(xyz, normals, label, pieces)
+        pieces, label = connected_components(tree, directed=False)
+    # one search from a virtual root joined to each piece's first point
+    first = np.full(pieces, n, dtype=np.int64)
+    np.minimum.at(first, label, np.arange(n))
+    ti, tj = tree.nonzero()
+    rows = np.concatenate([ti, np.full(pieces, n), first])
+    cols = np.concatenate([tj, first, np.full(pieces, n)])
+    full = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n + 1, n + 1)).tocsr()
+    _, pred = breadth_first_order(full, n, directed=False, return_predecessors=True)
+    pred = pred[:n].astype(np.int64)
+    # flip[i]: parity of sign changes from i up to its piece's first point (pointer jumping, log depth)
+    up = np.where(pred == n, np.arange(n), pred)
+    acc = np.zeros(n, dtype=bool)
+    inner = up != np.arange(n)
+    acc[inner] = np.einsum("nd,nd->n", normals[inner], normals[up[inner]]) < 0
+    while True:
+        nxt = up[up]
+        if np.array_equal(nxt, up):
+            break
+        acc = acc ^ acc[up]
+        up = nxt
+    out = np.where(acc[:, None], -normals, normals)
+    # each piece faces away from the centroid as a whole
+    side = np.bincount(label, weights=np.einsum("nd,nd->n", out, xyz - xyz.mean(0)), minlength=pieces)
+    return np.where((side[label] < 0)[:, None], -out, out)
+
+
+def _joins(xyz: np.ndarray, normals: np.ndarray, label: np.ndarray, pieces: int, per_piece: int = 512,
+           k: int = 64) -> Any:
+    """Edges that join separate pieces of a kNN graph into one tree: the shortest edge between pieces found
+    among up to ``per_piece`` seeded points of each (their ``k`` nearest), then a spanning tree over the
+    pieces (pieces found no neighbour of another piece stay apart)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import minimum_spanning_tree
+    from scipy.spatial import cKDTree
+
+    n = len(xyz)
+    rng = np.random.default_rng(0)
+    order = rng.permutation(n)
+    rank = np.empty(n, dtype=np.int64)
+    rank[order] = np.arange(n)
+    # the first per_piece points of each piece in a seeded order
+    by_piece = np.lexsort((rank, label))
+    start = np.searchsorted(label[by_piece], np.arange(pieces))
+    pos = np.arange(n) - start[label[by_piece]]
+    pick = np.sort(by_piece[pos < per_piece])
+    kq = int(min(k, len(pick) - 1))
+    d, nb = cKDTree(xyz[pick]).query(xyz[pick], k=kq + 1)
+    a = np.repeat(pick, kq)
+    b = pick[np.minimum(nb[:, 1:], len(pick) - 1)].ravel()
+    d = d[:, 1:].ravel()
+    other = label[a] != label[b]
+    a, b, d = a[other], b[other], d[other]
+    if not len(a):
+        return coo_matrix((n, n)).tocsr()
+    # the shortest edge between each pair of pieces, then a spanning tree over the pieces
+    la, lb = np.minimum(label[a], label[b]), np.maximum(label[a], label[b])
+    best = np.lexsort((d, lb, la))
+    first = np.ones(len(best), dtype=bool)
+    first[1:] = (la[best][1:] != la[best][:-1]) | (lb[best][1:] != lb[best][:-1])
+    e = best[first]
+    pg = coo_matrix((d[e] + 1e-12, (la[e], lb[e])), shape=(pieces, pieces)).tocsr()
+    t = minimum_spanning_tree(pg).tocoo()
+    lookup = {(int(x), int(y)): int(i) for x, y, i in zip(la[e], lb[e], e)}
+    use = np.array([lookup[(int(min(x, y)), int(max(x, y)))] for x, y in zip(t.row, t.col)], dtype=np.int64)
+    if not len(use):
+        return coo_matrix((n, n)).tocsr()
+    ea, eb = a[use], b[use]
+    w = 1.0 - np.abs(np.einsum("nd,nd->n", normals[ea], normals[eb])) + 1e-9
+    j = coo_matrix((np.concatenate([w, w]), (np.concatenate([ea, eb]), np.concatenate([eb, ea]))), shape=(n, n))
+    return j.tocsr()
 
 
 #: above this many points, :func:`point_spacing` reads the density around a seeded subset of this size

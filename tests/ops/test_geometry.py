@@ -309,3 +309,50 @@ def test_normals_far_from_the_origin_are_those_at_the_origin(offset):
     x /= np.linalg.norm(x, axis=1, keepdims=True)
     n = G.estimate_normals(x + offset)
     assert np.abs(np.abs((n * x).sum(1)) - 1).max() < 0.02  # radial, as at the origin
+
+
+def _torus(n: int, seed: int = 0, R: float = 1.0, r: float = 0.35) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    u, v = rng.uniform(0, 2 * np.pi, n), rng.uniform(0, 2 * np.pi, n)
+    centre = np.stack([R * np.cos(u), R * np.sin(u), np.zeros(n)], 1)
+    out = np.stack([np.cos(v) * np.cos(u), np.cos(v) * np.sin(u), np.sin(v)], 1)
+    return centre + r * out, out
+
+
+def test_orientation_on_a_subset_carries_to_every_point(monkeypatch):
+    """Above ORIENT_POINTS the tangent-plane orientation runs on a seeded subset and every other point takes
+    the sign of its nearest oriented point: on a torus (a hole, two curvatures) every normal still points out,
+    as the full orientation's do, and the points of the subset keep the subset's own normals."""
+    x, truth = _torus(12_000)
+    full = G.estimate_normals(x)
+    assert (np.sum(full * truth, 1) > 0.9).mean() > 0.999
+    monkeypatch.setattr(G, "ORIENT_POINTS", 1_500)
+    calls = []
+    orient = G._orient_tangent_plane
+    monkeypatch.setattr(G, "_orient_tangent_plane", lambda p, nrm, k: calls.append(len(p)) or orient(p, nrm, k))
+    sub = G.estimate_normals(x)
+    assert calls == [1_500]  # the costly step saw the subset only
+    assert (np.sum(sub * truth, 1) > 0.9).mean() > 0.999
+    np.testing.assert_allclose(np.abs(np.sum(sub * full, 1)), 1.0, atol=1e-9)  # the same planes, PCA on every point
+    assert np.array_equal(G.estimate_normals(x), sub)  # seeded: the same subset every time
+
+
+def test_orientation_turns_each_separate_piece_outward():
+    """Two spheres too far apart to share a neighbour are two pieces of the graph: each is oriented on its own
+    and then turned to face away from the centroid, so both come out facing outward."""
+    a, b = _sphere(3000, seed=1), _sphere(2000, seed=2)
+    x = np.concatenate([a, b * 0.5 + np.array([5.0, 0.0, 0.0])])
+    n = G.estimate_normals(x)
+    assert (np.sum(n[:3000] * a, 1) > 0.9).all()
+    assert (np.sum(n[3000:] * b, 1) > 0.9).all()
+
+
+def test_orientation_of_a_flat_open_scan_is_one_side():
+    """A facade-like open scan (a plane with a recessed window box): every normal on the plane faces one way."""
+    rng = np.random.default_rng(3)
+    p = np.column_stack([rng.uniform(-1, 1, 20_000), rng.uniform(-0.5, 0.5, 20_000), np.zeros(20_000)])
+    win = (np.abs(p[:, 0]) < 0.2) & (np.abs(p[:, 1]) < 0.2)
+    p[win, 2] = 0.1  # the window's back, recessed
+    n = G.estimate_normals(p)
+    assert np.abs(n[:, 2]).min() > 0.99
+    assert len(set(np.sign(n[:, 2]).tolist())) == 1
