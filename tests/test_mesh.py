@@ -453,3 +453,23 @@ def test_stylize_backs_off_offsets_that_flip_faces(monkeypatch, stripes_factory)
                                samples.cloud.xyz.double().numpy() + samples.matrix() @ (want.scale * offsets),
                                atol=1e-6)
     assert M.flipped_faces(v, np.asarray(r.mesh.vertices), f) == 0
+
+
+def test_an_obj_with_uvs_and_no_material_bakes_at_full_size_not_into_trimeshs_placeholder(tmp_path):
+    """trimesh gives an OBJ with ``vt`` lines and no material a 2 x 2 one-colour image; that is a flat colour,
+    so the bake takes the default texture size, not 2 x 2 (four texels for the whole result)."""
+    sph = trimesh.creation.icosphere(subdivisions=2)
+    v = sph.vertices
+    uv = np.stack([0.5 + np.arctan2(v[:, 1], v[:, 0]) / (2 * np.pi), 0.5 + np.arcsin(np.clip(v[:, 2], -1, 1)) / np.pi], 1)
+    lines = [f"v {a} {b} {c}" for a, b, c in v] + [f"vt {a} {b}" for a, b in uv]
+    lines += [f"f {i + 1}/{i + 1} {j + 1}/{j + 1} {k + 1}/{k + 1}" for i, j, k in sph.faces]
+    p = tmp_path / "uv_only.obj"
+    p.write_text("\n".join(lines) + "\n")
+    raw = load_mesh(p)
+    assert np.asarray(raw.visual.material.image).shape[:2] == (2, 2)  # what trimesh makes of it
+    m = M.Mesh.from_trimesh(raw)
+    assert m.texture is None and m.corner_uv is not None
+    tex = m.check("m").sample(3000, seed=0).bake(np.full((3000, 3), 0.3))
+    assert tex.shape == (M.TEXTURE_SIZE, M.TEXTURE_SIZE, 3)
+    real = M.Mesh.from_trimesh(_textured_plane())  # a texture with content is still a texture, at its own size
+    assert real.texture is not None and real.texture.shape[:2] == (16, 16)
