@@ -1,6 +1,6 @@
 """A scan as scanners write it: xyz + rgb, no normals, uneven density, an open boundary (issue 23, item 1).
 
-    python benchmarks/bm_scan.py [--points 1000000] [--out out/scan] [--full] [--cli STYLE] [--open3d N]
+    python benchmarks/bm_scan.py [--points 1000000] [--out out/scan] [--full] [--cli STYLE] [--quality STYLE] [--open3d N]
 
 Makes a scan-like cloud from the library's synthetic facade
 (:func:`pointstyle.reconstruct.synthetic.make_scene`, a brick block with recessed
@@ -20,6 +20,10 @@ measurement:
 - ``--cli STYLE``: the whole ``pointstyle transfer scan.ply STYLE --output ...``
   in a child process, wall time and peak memory (run first, so the peak of the
   children is its own).
+
+``--quality STYLE``: the default stylisation with the estimated normals and with
+the true ones, scored (palette, structure, pattern, texture) on one common seeded
+sample of 25,000 points carrying the true normals.
 
 ``--open3d N``: open3d's own orientation, which the library called before, on a
 seeded N-point subset (it is far from linear on flat scans).
@@ -122,6 +126,29 @@ def open3d_orientation(path: Path, truth: np.ndarray, n: int) -> dict:
     return {"points": n, "normals_s": round(time.perf_counter() - t, 1), **score(est, truth[pick])}
 
 
+def quality(path: Path, truth: np.ndarray, style: str, n_eval: int = 25_000) -> dict:
+    """The default stylisation of the scan as loaded (estimated normals) and of the same points with the true
+    normals, scored on one common seeded sample (true normals) of ``n_eval`` points."""
+    import pointstyle as ps
+    from pointstyle import PointCloud
+
+    est = ps.load(path)
+    exact = PointCloud.create(est.xyz.double().numpy(), truth, est.rgb.double().numpy())
+    pick = np.sort(np.random.default_rng(0).choice(len(exact), n_eval, replace=False))
+    common = PointCloud.create(exact.xyz.double().numpy()[pick], truth[pick], exact.rgb.double().numpy()[pick])
+    out = {"style": Path(style).name, "evaluation_points": n_eval}
+    for name, content in (("estimated normals", est), ("true normals", exact)):
+        t = time.perf_counter()
+        r = ps.stylize(content, style, seed=0, progress=False)
+        seconds = time.perf_counter() - t
+        scored = PointCloud.create(common.xyz, common.normals, r.cloud.rgb.double().numpy()[pick])
+        m = ps.evaluate_result(common, style, scored)
+        out[name] = {"stylize_s": round(seconds, 1),
+                     **{k: round(float(m[k]), 4) for k in ("palette_ratio", "structure", "pattern", "texture_ratio")
+                        if k in m}}
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--points", type=int, default=1_000_000)
@@ -131,6 +158,8 @@ def main() -> None:
     ap.add_argument("--open3d", type=int, default=None, metavar="N",
                     help="also time open3d's orient_normals_consistent_tangent_plane (the library before) on a "
                          "seeded N-point subset of the scan")
+    ap.add_argument("--quality", default=None, metavar="STYLE",
+                    help="also stylise with estimated and with true normals and score both on one sample")
     ap.add_argument("--child", nargs=2, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     out = Path(args.out)
@@ -160,6 +189,9 @@ def main() -> None:
         row = json.loads(p.stdout.strip().splitlines()[-1])
         print(row)
         record["loads"].append(row)
+    if args.quality:
+        record["quality"] = quality(scan, normals, args.quality)
+        print(record["quality"])
     if args.open3d:
         record["open3d_before"] = open3d_orientation(scan, normals, args.open3d)
         print(record["open3d_before"])
