@@ -110,3 +110,28 @@ def plane_factory():
 def stripes_factory():
     """``stripes_image(size, period)``: a fresh uint8 stripe image."""
     return stripes_image
+
+
+# ---------------------------------------------------------------- photos in: a small capture and a style image
+@pytest.fixture(scope="session")
+def facade_capture(tmp_path_factory):
+    """The library's synthetic facade seen by 8 cameras (160 x 96), in IDR's layout."""
+    from pointstyle.reconstruct.synthetic import synthetic_capture
+
+    root, _, _ = synthetic_capture(tmp_path_factory.mktemp("capture") / "facade", "facade", views=8, width=160,
+                                   height=96, resolution=0.04)
+    return root
+
+
+@pytest.fixture(scope="session")
+def checks_png(tmp_path_factory):
+    """A 48 x 48 two-colour checker style image."""
+    import numpy as np
+    from PIL import Image
+
+    y, x = np.mgrid[0:48, 0:48]
+    img = np.where(((x // 8) + (y // 8)) % 2 == 0, 30, 220).astype(np.uint8)
+    img = np.stack([img, np.roll(img, 8, 1), np.full_like(img, 90)], -1)
+    p = tmp_path_factory.mktemp("style") / "checks.png"
+    Image.fromarray(img).save(p)
+    return p

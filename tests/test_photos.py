@@ -13,27 +13,19 @@ import pointstyle
 from pointstyle.capture import read_capture
 from pointstyle.errors import InputError, InputFileNotFoundError, OutputError
 from pointstyle.photos import photos
-from pointstyle.reconstruct.synthetic import synthetic_capture
 
 RECON = dict(resolution=96, hull_resolution=48, planes=24, refine=6, image_size=160, max_points=20000)
 STYLE = dict(steps=10)
 
 
 @pytest.fixture(scope="module")
-def capture(tmp_path_factory):
-    root, _, _ = synthetic_capture(tmp_path_factory.mktemp("ph") / "facade", "facade", views=8, width=160, height=96,
-                                   resolution=0.04)
-    return root
+def capture(facade_capture):
+    return facade_capture
 
 
 @pytest.fixture(scope="module")
-def style_png(tmp_path_factory):
-    y, x = np.mgrid[0:48, 0:48]
-    img = np.where(((x // 8) + (y // 8)) % 2 == 0, 30, 220).astype(np.uint8)
-    img = np.stack([img, np.roll(img, 8, 1), np.full_like(img, 90)], -1)
-    p = tmp_path_factory.mktemp("style") / "checks.png"
-    Image.fromarray(img).save(p)
-    return p
+def style_png(checks_png):
+    return checks_png
 
 
 @pytest.fixture(scope="module")

@@ -5,31 +5,22 @@ from __future__ import annotations
 import json
 import shutil
 
-import numpy as np
 import pytest
-from PIL import Image
 
 import pointstyle as ps
 from pointstyle.apps.cli import main
-from pointstyle.reconstruct.synthetic import synthetic_capture
 
 FAST = ["--resolution", "96", "--image-size", "160"]
 
 
 @pytest.fixture(scope="module")
-def capture(tmp_path_factory):
-    root, _, _ = synthetic_capture(tmp_path_factory.mktemp("cli") / "facade", "facade", views=8, width=160, height=96,
-                                   resolution=0.04)
-    return root
+def capture(facade_capture):
+    return facade_capture
 
 
 @pytest.fixture(scope="module")
-def style_png(tmp_path_factory):
-    y, x = np.mgrid[0:48, 0:48]
-    img = np.where(((x // 8) + (y // 8)) % 2 == 0, 30, 220).astype(np.uint8)
-    p = tmp_path_factory.mktemp("style") / "checks.png"
-    Image.fromarray(np.stack([img, np.roll(img, 8, 1), np.full_like(img, 90)], -1)).save(p)
-    return p
+def style_png(checks_png):
+    return checks_png
 
 
 def test_reconstruct_writes_a_coloured_cloud_with_normals_a_mesh_and_a_summary(capture, tmp_path, capsys):
