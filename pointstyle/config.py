@@ -14,6 +14,7 @@ from typing import Any, Literal, Mapping, Optional, Union, get_args
 
 from .cloud import PointCloud
 from .errors import ConfigError, UnknownSettingError
+from .texture import check_size as check_texture_size
 
 __all__ = ["StyleConfig", "StyleResult", "LOSSES", "Loss", "CONTENT_LOSSES", "ContentLossKind", "Optimizer",
            "Weights", "DType"]
@@ -147,7 +148,12 @@ class StyleConfig:
     uniform in area, and the result carried back to the mesh (:mod:`pointstyle.mesh`)."""
     mesh_colours: MeshColours = "vertex"
     """What a mesh content's result holds: ``"vertex"`` colours (splatted from the samples), or a
-    ``"texture"`` baked through the mesh's UV map (a mesh without one is an error)."""
+    ``"texture"``: the mesh is stylised on one sample per texel of its UV atlas (its own, or one
+    made by xatlas when it has none or its UVs wrap or overlap) and the colours baked into it, so a
+    low-poly mesh carries the style's own detail (:mod:`pointstyle.texture`)."""
+    texture_size: Optional[int] = None
+    """With ``mesh_colours="texture"``: the texture's longer side in texels (16 to 8192). ``None``:
+    the mesh's own texture's size, else about one texel per style pixel on the surface (128 to 2048)."""
     detail_sample: bool = True
     """Optimise a sample sized by the style's detail instead of every point, and carry the colours to
     every point over the surface at the end: when the content is denser than one style pixel at
@@ -238,6 +244,7 @@ class StyleConfig:
         choice("content_loss", CONTENT_LOSSES)
         choice("dtype", get_args(DType))
         choice("mesh_colours", get_args(MeshColours))
+        check_texture_size(self.texture_size)
         if self.network_options is not None and not isinstance(self.network_options, dict):
             raise ConfigError(f"network_options must be a dict of architecture arguments, got "
                               f"{type(self.network_options).__name__}")

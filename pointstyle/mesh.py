@@ -19,11 +19,10 @@ vertex order:
    mean. Samples are uniform in area, so each carries the same area and the
    splat is area-weighted. A vertex that received no weight (only tiny faces
    around it) takes its nearest sample's colour.
-3. **Or a texture** (``mesh_colours="texture"``, a mesh with a UV map):
-   :meth:`MeshSamples.bake` fills each texel of a new texture image with the
-   stylised samples' colours at the 3-D point that texel maps to (libigl
-   ``point_mesh_squared_distance`` in UV space, then the four nearest samples),
-   so the texture keeps the samples' resolution rather than the vertices'.
+3. **Or a texture** (``mesh_colours="texture"``): the mesh is stylised on one
+   sample per texel of a UV atlas instead (its own, or one made by xatlas), and
+   the colours are baked into it, so the result keeps the style's detail however
+   few vertices the mesh has: :mod:`pointstyle.texture`.
 4. **Offsets** (``offsets=True``) give each *vertex* a height along its normal
    (libigl ``per_vertex_normals``); that normal displacement is smoothed over
    the vertices within a few sample spacings (a Gaussian), and samples follow
@@ -62,10 +61,6 @@ __all__ = ["Mesh", "MeshSamples", "is_mesh", "as_mesh", "sample_count", "vertex_
 #: what ``result.mesh`` is, by what was passed in: a ``trimesh.Trimesh`` for a trimesh mesh or a path,
 #: an ``open3d.geometry.TriangleMesh`` for an open3d one, a :class:`Mesh` for a Mesh
 MESH_KINDS = ("trimesh", "open3d", "mesh")
-
-#: default texture side when baking onto a mesh that has a UV map but no texture image
-TEXTURE_SIZE = 1024
-
 
 def _is_open3d(obj: Any, cls: str) -> bool:
     t = type(obj)
@@ -177,12 +172,11 @@ class Mesh:
         from PIL import Image
 
         if self.texture is not None and self.corner_uv is not None and self.vertex_rgb is None:
-            uv = self.vertex_uv()
-            if uv is not None:
-                image = Image.fromarray(np.round(self.texture.clip(0, 1) * 255).astype(np.uint8))
-                material = trimesh.visual.material.SimpleMaterial(image=image)
-                visual = trimesh.visual.TextureVisuals(uv=uv, image=image, material=material)
-                return trimesh.Trimesh(self.vertices.copy(), self.faces.copy(), visual=visual, process=False)
+            vertices, faces, uv = self.split_at_seams()
+            image = Image.fromarray(np.round(self.texture.clip(0, 1) * 255).astype(np.uint8))
+            material = trimesh.visual.material.SimpleMaterial(image=image)
+            visual = trimesh.visual.TextureVisuals(uv=uv, image=image, material=material)
+            return trimesh.Trimesh(vertices, faces, visual=visual, process=False)
         tm = trimesh.Trimesh(self.vertices.copy(), self.faces.copy(), process=False)
         if self.vertex_rgb is not None:
             tm.visual.vertex_colors = _rgba8(self.vertex_rgb)
@@ -226,6 +220,33 @@ class Mesh:
         if not np.allclose(uv[self.faces.ravel()], self.corner_uv.reshape(-1, 2), atol=1e-9, equal_nan=False):
             return None
         return np.nan_to_num(uv)
+
+    def split_at_seams(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(vertices, faces, uv)`` with one UV per vertex, as OBJ, glTF and trimesh hold a UV map:
+        a vertex whose corners have several UVs (a seam of the atlas) is copied once per extra UV.
+        The first ``V`` vertices are the mesh's own, in order (each with the UV of its first
+        corner); the copies follow; the faces keep their order."""
+        if self.corner_uv is None:
+            raise InputError("mesh: no UV map to split at")
+        corner_v = self.faces.ravel()
+        corner_uv = self.corner_uv.reshape(-1, 2)
+        key = np.concatenate([corner_v[:, None].astype(np.float64), corner_uv], 1)
+        _, first, group = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        group = group.ravel()
+        # each vertex keeps its index for the group holding its first corner; other groups are copies
+        order = np.argsort(first, kind="stable")  # groups by first appearance
+        gv = corner_v[first]
+        is_first = np.zeros(len(first), dtype=bool)
+        _, at = np.unique(gv[order], return_index=True)  # the first group met for each vertex
+        is_first[order[at]] = True
+        index = np.empty(len(first), dtype=np.int64)
+        index[is_first] = gv[is_first]
+        copies = order[~is_first[order]]
+        index[copies] = len(self.vertices) + np.arange(len(copies))
+        vertices = np.concatenate([self.vertices, self.vertices[gv[copies]]], 0)
+        uv = np.zeros((len(vertices), 2))
+        uv[index] = corner_uv[first]
+        return vertices, index[group].reshape(-1, 3), uv
 
     def with_(self, **changes: Any) -> "Mesh":
         """A copy with some fields replaced."""
@@ -311,50 +332,6 @@ class MeshSamples:
             _, j = cKDTree(xyz).query(self.mesh.vertices[~ok], k=1)
             out[~ok] = c[j]
         return out.clip(0, 1)
-
-    def bake(self, rgb: Any, size: Optional[int] = None, xyz: Optional[np.ndarray] = None) -> np.ndarray:
-        """An ``(H, W, 3)`` texture for the mesh's UV map holding the sample colours ``rgb``.
-
-        Each texel is mapped to its UV triangle (the nearest one, within two texels, so
-        chart borders are padded), then to the 3-D point at the same barycentric
-        coordinates; its colour is the inverse-distance mean of the four nearest samples.
-        Texels outside every chart keep the old texture (white without one). ``size``:
-        the side of a square texture (default: the old texture's shape, else 1024).
-        ``xyz``: the samples' positions (default: ``cloud.xyz``, before offsets).
-        """
-        import igl
-        from scipy.spatial import cKDTree
-
-        m = self.mesh
-        if m.corner_uv is None:
-            raise InputError("content: mesh_colours='texture' needs a mesh with a UV map; this one has none "
-                             "(use the default mesh_colours='vertex')")
-        if size is not None:
-            h = w = int(size)
-        elif m.texture is not None:
-            h, w = m.texture.shape[:2]
-        else:
-            h = w = TEXTURE_SIZE
-        old = m.texture if (m.texture is not None and m.texture.shape[:2] == (h, w)) else np.ones((h, w, 3))
-        # UV triangles as a flat mesh: 3 corners per face, z = 0
-        uv_v = np.concatenate([m.corner_uv.reshape(-1, 2), np.zeros((3 * len(m.faces), 1))], 1)
-        uv_f = np.arange(3 * len(m.faces), dtype=np.int64).reshape(-1, 3)
-        yy, xx = np.mgrid[0:h, 0:w]
-        texel = np.stack([(xx.ravel() + 0.5) / w, 1.0 - (yy.ravel() + 0.5) / h, np.zeros(h * w)], 1)
-        d2, fi, closest = igl.point_mesh_squared_distance(texel, uv_v, uv_f)
-        near = d2 <= (2.0 / min(h, w)) ** 2
-        tri_uv = uv_v[uv_f[fi[near]]]
-        b = igl_barycentric(closest[near], tri_uv)
-        p3 = np.einsum("nk,nkd->nd", b, m.vertices[m.faces[fi[near]]])
-        sx = self.cloud.xyz.detach().cpu().double().numpy() if xyz is None else xyz
-        dist, j = cKDTree(sx).query(p3, k=min(4, len(sx)))
-        dist, j = np.atleast_2d(dist), np.atleast_2d(j)
-        wgt = 1.0 / np.maximum(dist, 1e-12)
-        c = _numpy(rgb)
-        col = (c[j] * wgt[..., None]).sum(1) / wgt.sum(1, keepdims=True)
-        out = old.reshape(-1, 3).copy()
-        out[near] = col
-        return out.reshape(h, w, 3).clip(0, 1)
 
 
 # ---------------------------------------------------------------------------- recognising meshes

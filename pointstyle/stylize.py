@@ -8,16 +8,20 @@ The methods live in :mod:`pointstyle.methods` (pointstyle's own optimiser is
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from typing import Any, Optional
+
+import numpy as np
 
 from . import methods
 from .config import StyleConfig, StyleResult
 from .errors import ConfigError, InputError, UnknownSettingError
+from .grid import is_flat
 from .io import as_cloud, as_mesh, is_mesh_input
 from .ops import geometry
 from .prepare import normalise_cloud, prepare_style, sampling_regularity
 
-__all__ = ["stylize", "evaluate_result"]
+__all__ = ["stylize", "evaluate_result", "mesh_samples"]
 
 
 def stylize(
@@ -79,12 +83,12 @@ def stylize(
         cfg = (config.replace(**settings) if settings else config) if config is not None else StyleConfig(**settings)
         if is_mesh_input(content):
             style_cloud = as_cloud(style, "style")
-            return _stylize_mesh(content, lambda c, surface: m.run(c, style_cloud, cfg, surface=surface),
-                                 cfg.mesh_samples, cfg.mesh_colours, cfg.seed)
+            return _stylize_mesh(content, style_cloud, lambda c, surface: m.run(c, style_cloud, cfg, surface=surface),
+                                 cfg)
         return m.run(as_cloud(content, "content"), as_cloud(style, "style"), cfg)
     kw = {**(method_options or {}), **settings}
     mesh_kw = {name: kw.pop(name, getattr(config if config is not None else StyleConfig, name))
-               for name in ("mesh_samples", "mesh_colours")}
+               for name in ("mesh_samples", "mesh_colours", "texture_size")}
     if config is not None:
         for name in methods.COMMON_SETTINGS:
             if name in m.settings:
@@ -97,14 +101,43 @@ def stylize(
     if not m.iterative:
         kw = {}
     if is_mesh_input(content):
-        StyleConfig(**mesh_kw)  # checks them
+        mesh_cfg = StyleConfig(**mesh_kw, seed=int(kw.get("seed", 0)),  # checks them
+                               **({"style_scale": kw["style_scale"]} if "style_scale" in kw else {}))
         style_cloud = as_cloud(style, "style")
-        return _stylize_mesh(content, lambda c, surface: m.run(c, style_cloud, **kw), mesh_kw["mesh_samples"],
-                             mesh_kw["mesh_colours"], int(kw.get("seed", 0)))
+        return _stylize_mesh(content, style_cloud, lambda c, surface: m.run(c, style_cloud, **kw), mesh_cfg)
     return m.run(as_cloud(content, "content"), as_cloud(style, "style"), **kw)
 
 
-def _stylize_mesh(content: Any, run: Any, mesh_samples: int, mesh_colours: str, seed: int) -> StyleResult:
+def mesh_samples(mesh: Any, style: Any, cfg: StyleConfig) -> Any:
+    """The samples a mesh content is stylised on: ``max(mesh_samples, V)`` uniform samples (vertex
+    colours), or one per texel of its atlas (``mesh_colours="texture"``: :mod:`pointstyle.texture`,
+    the size from ``texture_size`` or from the style's detail at ``style_scale``)."""
+    from . import mesh as mesh_
+    from . import texture
+    from .pyramid import detail_spacing
+
+    mesh = mesh if isinstance(mesh, mesh_.Mesh) else as_mesh(mesh, "content")
+    if cfg.mesh_colours != "texture":
+        return mesh.sample(mesh_.sample_count(mesh, cfg.mesh_samples), seed=cfg.seed)
+    v = mesh.vertices
+    texel = None
+    if cfg.texture_size is None:  # one texel per style pixel on the surface, and no fewer texel samples
+        # than the uniform samples of mesh_colours="vertex" would be
+        diagonal = float(np.linalg.norm(v.max(0) - v.min(0)))
+        f = mesh.faces
+        area = 0.5 * float(np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1).sum())
+        least = mesh_.sample_count(mesh, cfg.mesh_samples)
+        texel = min(detail_spacing(style, cfg.style_scale, is_flat(style)) * diagonal, np.sqrt(area / least))
+        for _ in range(3):  # the charts cover less of the image than the first guess says: scale up
+            samples = texture.texel_samples(mesh, texture.atlas_for(mesh, None, texel))
+            if len(samples.cloud) >= 0.9 * least or max(samples.atlas.shape) >= texture.MAX_AUTO:
+                return samples
+            texel /= np.sqrt(least / len(samples.cloud)) * 1.02
+        return samples
+    return texture.texel_samples(mesh, texture.atlas_for(mesh, cfg.texture_size, texel))
+
+
+def _stylize_mesh(content: Any, style: Any, run: Any, cfg: StyleConfig) -> StyleResult:
     """Sample a mesh content, run the method on the samples, carry the result back to the mesh."""
     import torch
 
@@ -112,18 +145,17 @@ def _stylize_mesh(content: Any, run: Any, mesh_samples: int, mesh_colours: str, 
     from .cloud import PointCloud
 
     mesh = as_mesh(content, "content")
-    if mesh_colours == "texture" and mesh.corner_uv is None:
-        raise InputError("content: mesh_colours='texture' needs a mesh with a UV map; this one has none "
-                         "(use the default mesh_colours='vertex')")
-    n = mesh_.sample_count(mesh, mesh_samples)
-    samples = mesh.sample(n, seed=seed)
+    samples = mesh_samples(mesh, style, cfg)
+    n = len(samples.cloud)
     result = run(samples.cloud, samples)
     v0, faces = mesh.vertices, mesh.faces
     v1 = v0
     info: dict[str, Any] = {"kind": mesh.kind, "vertices": len(v0), "faces": len(faces), "samples": n,
-                            "sample_rule": f"max(mesh_samples={mesh_samples}, vertices={len(v0)}), uniform in area, "
-                                           f"seed {seed}",
-                            "colours": mesh_colours}
+                            "sample_rule": (f"one per texel of a {samples.atlas.shape[0]} x {samples.atlas.shape[1]} "
+                                            f"atlas ({samples.atlas.source})" if cfg.mesh_colours == "texture" else
+                                            f"max(mesh_samples={cfg.mesh_samples}, vertices={len(v0)}), uniform in "
+                                            f"area, seed {cfg.seed}"),
+                            "colours": cfg.mesh_colours}
     offsets = result.vertex_offsets
     if offsets is not None:  # back off until no face flips and no self-intersection is added
         kept = mesh_.back_off(v0, faces, offsets)
@@ -136,10 +168,13 @@ def _stylize_mesh(content: Any, run: Any, mesh_samples: int, mesh_colours: str, 
         result.vertex_offsets = kept.scale * offsets
         info.update(kept.summary(v0, faces, result.vertex_offsets))
     rgb = result.cloud.rgb
-    if mesh_colours == "texture":
-        out = mesh.with_(vertices=v1, texture=samples.bake(rgb, xyz=samples.cloud.xyz.double().numpy()),
+    if cfg.mesh_colours == "texture":
+        out = mesh.with_(vertices=v1, corner_uv=samples.atlas.corner_uv,
+                         texture=samples.texture(rgb, xyz=samples.cloud.xyz.double().numpy()),
                          vertex_rgb=None, face_rgb=None)
-        info["texture"] = list(out.texture.shape[:2])
+        info.update(samples.atlas.summary())
+        if samples.atlas.note:
+            warnings.warn(f"content: {samples.atlas.note}", stacklevel=3)
     else:
         out = mesh.with_(vertices=v1, vertex_rgb=samples.carry_back(rgb), face_rgb=None, texture=None,
                          corner_uv=None)
@@ -158,14 +193,17 @@ def evaluate_result(content: Any, style: Any, result: Any, config: Optional[Styl
     """
     import torch
 
-    from . import metrics
+    from . import metrics, texture
     from .cloud import PointCloud
 
     cfg = config if isinstance(config, StyleConfig) else (
         result.config if isinstance(result, StyleResult) and isinstance(result.config, StyleConfig) else StyleConfig())
     result_cloud = result.cloud if isinstance(result, StyleResult) else as_cloud(result, "result")
-    if is_mesh_input(content):  # the samples stylize ran on: same count, same seed
-        content_cloud = as_mesh(content, "content").sample(len(result_cloud), seed=cfg.seed).cloud
+    if is_mesh_input(content):  # the samples stylize ran on: same rule, same seed
+        mesh = as_mesh(content, "content")
+        info = result.info.get("mesh", {}) if isinstance(result, StyleResult) else {}
+        content_cloud = (texture.samples_like(mesh, info).cloud if info.get("colours") == "texture"
+                         else mesh.sample(len(result_cloud), seed=cfg.seed).cloud)
     else:
         content_cloud = as_cloud(content, "content")
     c, _, _ = normalise_cloud(content_cloud, torch.float64)

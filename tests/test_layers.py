@@ -16,7 +16,7 @@ from test_imports import import_graph
 ROWS: tuple[dict[str, tuple[str, ...]], ...] = (
     {"errors": ("pointstyle.errors", "pointstyle._version")},  # the exception classes, the version string
     {"ops": ("pointstyle.ops",)},  # arrays in, arrays out: geometry, determinism, files, VGG19 weights
-    {"core": ("pointstyle.cloud", "pointstyle.mesh", "pointstyle.capture")},  # the data types: PointCloud, Mesh, Capture
+    {"core": ("pointstyle.cloud", "pointstyle.mesh", "pointstyle.texture", "pointstyle.capture")},  # the data types: PointCloud, Mesh (and its texture atlas), Capture
     {"io": ("pointstyle.grid", "pointstyle.io", "pointstyle.render")},  # one way in, one way out; image <-> grid
     {"losses": ("pointstyle.losses",)},  # losses/ in the repository
     {"networks": ("pointstyle.networks",),  # networks/ in the repository

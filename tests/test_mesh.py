@@ -185,20 +185,12 @@ def test_splatting_carries_a_smooth_colour_field_back_to_the_vertices():
     np.testing.assert_allclose(few.carry_back(np.full((50, 3), 0.7)), 0.7, atol=1e-12)
 
 
-def test_bake_writes_the_samples_colours_into_the_texture():
-    m = M.as_mesh(_textured_plane(), "m")
-    s = m.sample(4000, seed=0)
-    x = s.cloud.xyz.double().numpy()
-    rgb = np.where((x[:, :1] < 0.5), [1.0, 1.0, 0.0], [0.0, 1.0, 0.0])  # left yellow, right green
-    tex = s.bake(rgb, size=32)
-    assert tex.shape == (32, 32, 3)
-    assert np.allclose(tex[:, :12], [1, 1, 0], atol=1e-6) and np.allclose(tex[:, -12:], [0, 1, 0], atol=1e-6)
-    r = ps.stylize(_textured_plane(), as_cloud(_cloud_array(), "s"), method="reinhard", mesh_colours="texture",
-                   mesh_samples=2000)
+def test_a_textured_result_keeps_the_meshs_own_atlas_at_its_texture_size():
+    """A mesh whose UV map is usable keeps it (the texel bake itself: tests/test_texture.py)."""
+    r = ps.stylize(_textured_plane(), as_cloud(_cloud_array(), "s"), method="reinhard", mesh_colours="texture")
     assert isinstance(r.mesh.visual, trimesh.visual.texture.TextureVisuals)
-    assert r.info["mesh"]["texture"] == [16, 16]
-    with pytest.raises(errors.InputError, match="content: mesh_colours='texture' needs a mesh with a UV map"):
-        ps.stylize(_sphere(), as_cloud(_cloud_array(), "s"), method="reinhard", mesh_colours="texture")
+    assert r.info["mesh"]["texture"] == [16, 16] and r.info["mesh"]["atlas"] == "mesh"
+    np.testing.assert_allclose(np.asarray(r.mesh.visual.uv), np.asarray(_textured_plane().visual.uv))
 
 
 def test_a_mesh_stylised_keeps_faces_and_vertex_order_and_its_colours_change():
@@ -457,7 +449,7 @@ def test_stylize_backs_off_offsets_that_flip_faces(monkeypatch, stripes_factory)
 
 def test_an_obj_with_uvs_and_no_material_bakes_at_full_size_not_into_trimeshs_placeholder(tmp_path):
     """trimesh gives an OBJ with ``vt`` lines and no material a 2 x 2 one-colour image; that is a flat colour,
-    so the bake takes the default texture size, not 2 x 2 (four texels for the whole result)."""
+    so the bake takes a size of its own, not 2 x 2 (four texels for the whole result)."""
     sph = trimesh.creation.icosphere(subdivisions=2)
     v = sph.vertices
     uv = np.stack([0.5 + np.arctan2(v[:, 1], v[:, 0]) / (2 * np.pi), 0.5 + np.arcsin(np.clip(v[:, 2], -1, 1)) / np.pi], 1)
@@ -469,7 +461,12 @@ def test_an_obj_with_uvs_and_no_material_bakes_at_full_size_not_into_trimeshs_pl
     assert np.asarray(raw.visual.material.image).shape[:2] == (2, 2)  # what trimesh makes of it
     m = M.Mesh.from_trimesh(raw)
     assert m.texture is None and m.corner_uv is not None
-    tex = m.check("m").sample(3000, seed=0).bake(np.full((3000, 3), 0.3))
-    assert tex.shape == (M.TEXTURE_SIZE, M.TEXTURE_SIZE, 3)
+    from pointstyle import texture as T
+
+    atlas = T.atlas_for(m.check("m"))
+    assert max(atlas.shape) == T.DEFAULT_SIZE  # (a new atlas: the sphere's UVs overlap where they wrap)
+    assert atlas.source == "xatlas" and "overlap" in atlas.note, atlas.note
+    r = ps.stylize(p, as_cloud(_cloud_array(), "s"), method="reinhard", mesh_colours="texture")
+    assert min(r.info["mesh"]["texture"]) >= T.MIN_AUTO
     real = M.Mesh.from_trimesh(_textured_plane())  # a texture with content is still a texture, at its own size
     assert real.texture is not None and real.texture.shape[:2] == (16, 16)

@@ -54,6 +54,7 @@ BUG_LINE = "this is a bug in pointstyle; please report it"
 CLOUD_OUT_EXTS = (".ply", ".pcd")  # what pointstyle.save writes a cloud to
 MESH_OUT_EXTS = (".ply", ".obj", ".glb", ".gltf", ".off")  # ... and a mesh to
 TRANSFER_OUT_EXTS = (".ply", ".pcd", ".obj", ".glb", ".gltf", ".off")
+TEXTURE_OUT_EXTS = (".glb", ".gltf", ".obj")  # ... and a textured mesh to
 PNG_EXTS = (".png",)
 JSON_EXTS = (".json",)
 
@@ -94,8 +95,10 @@ def _config_from_args(args: argparse.Namespace):
     from ..errors import ConfigError
 
     kw = {"steps": args.steps, "seed": args.seed, "offsets": args.offsets, "progress": not args.quiet}
-    if getattr(args, "texture", False):
+    if getattr(args, "texture", False) or getattr(args, "texture_size", None) is not None:
         kw["mesh_colours"] = "texture"
+    if getattr(args, "texture_size", None) is not None:
+        kw["texture_size"] = args.texture_size
     if args.style_scale is not None:
         kw["style_scale"] = args.style_scale
     if getattr(args, "random_weights", False):
@@ -138,6 +141,10 @@ def _config_from_args(args: argparse.Namespace):
     return StyleConfig(**kw)
 
 
+#: samples of a result mesh drawn in a sheet (the mesh as saved, through its texture or vertex colours)
+SHEET_MESH_SAMPLES = 100_000
+
+
 def _run_transfer(content, style, cfg, output: Path, render_path: Optional[Path], force: bool,
                   method: str = "pointstyle", make_folder: Optional[Path] = None) -> dict:
     from ..io import save
@@ -148,7 +155,7 @@ def _run_transfer(content, style, cfg, output: Path, render_path: Optional[Path]
         result = stylize(content, style, cfg)
     else:
         result = stylize(content, style, method=method, steps=cfg.steps, seed=cfg.seed, progress=cfg.progress,
-                         mesh_samples=cfg.mesh_samples, mesh_colours=cfg.mesh_colours)
+                         mesh_samples=cfg.mesh_samples, mesh_colours=cfg.mesh_colours, texture_size=cfg.texture_size)
     if result.mesh is not None and not hasattr(content, "xyz"):  # the sheet shows a mesh content sampled
         from ..io import as_cloud
 
@@ -162,7 +169,15 @@ def _run_transfer(content, style, cfg, output: Path, render_path: Optional[Path]
             what = f"{result.config.network} ({'weight-free' if init == 'none' else init + ' weights'}), {result.info.get('style_loss', cfg.style_loss)}"
         else:
             what = f"baseline {method}"
-        img = sheet([("content", content), ("style", style), ("result", result.cloud)],
+        shown, label = result.cloud, "result"
+        if result.mesh is not None:  # what is saved: the result mesh, densely resampled through its colours
+            from ..io import as_cloud
+
+            info = result.info.get("mesh", {})
+            shown = as_cloud(result.mesh, "result", max(len(result.cloud), SHEET_MESH_SAMPLES), seed=0)
+            label = (f"result ({info['texture'][0]} x {info['texture'][1]} texture)" if "texture" in info
+                     else "result (vertex colours)")
+        img = sheet([("content", content), ("style", style), (label, shown)],
                     caption=f"{what}, {max(result.steps - 1, 0)} steps, {result.seconds:.1f} s")
     if make_folder is not None:  # made only now that there is something to put in it
         make_folder.mkdir(parents=True, exist_ok=True)
@@ -197,6 +212,9 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
     if is_mesh_input(args.content):  # a mesh in gives a mesh out: stylize reads it, faces kept
         if args.points is not None:
             cfg = cfg.replace(mesh_samples=args.points)
+        if cfg.mesh_colours == "texture" and output.suffix.lower() not in TEXTURE_OUT_EXTS:
+            raise OutputFormatError(f"--output {output}: {output.suffix} holds no texture; with --texture write "
+                                    f"{' / '.join(TEXTURE_OUT_EXTS)}")
         if output.suffix.lower() == ".obj" and cfg.mesh_colours == "texture":
             for extra in (output.with_suffix(".mtl"), output.with_suffix(".png")):
                 _check(extra, "--output's texture", args.force)
@@ -207,7 +225,7 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
             raise OutputFormatError(f"--output {output}: the content {args.content} is a point cloud, which has no "
                                     f"faces for {output.suffix}; write {' or '.join(CLOUD_OUT_EXTS)}")
         if cfg.mesh_colours == "texture":
-            raise ConfigError(f"--texture: the content {args.content} is a point cloud, not a mesh with a UV map")
+            raise ConfigError(f"--texture: the content {args.content} is a point cloud, not a mesh")
         content = load(args.content, args.points)
     style = load(args.style)
     summary = _run_transfer(content, style, cfg, output, render_path, args.force, args.method)
@@ -497,8 +515,12 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--points", type=int, default=None,
                    help="surface samples of a mesh content: at least this many and one per vertex (default 10000)")
     t.add_argument("--texture", action="store_true",
-                   help="mesh content with a UV map: bake the result into a texture (.obj writes NAME.mtl and "
+                   help="mesh content: stylise it at texel resolution and write a textured mesh (its own UV map, or "
+                        "a new xatlas atlas when it has none; .glb embeds the texture, .obj writes NAME.mtl and "
                         "NAME.png beside it) instead of vertex colours")
+    t.add_argument("--texture-size", type=int, default=None, metavar="N",
+                   help="with --texture (implied): the texture's longer side, 16 to 8192 texels (default: the mesh's "
+                        "own texture's size, else about one texel per style pixel)")
     _add_style_options(t, 150)
     t.set_defaults(func=_cmd_transfer)
 
