@@ -131,10 +131,10 @@ class Mesh:
             if uv is not None and len(uv) == len(v):
                 out.corner_uv = np.asarray(uv, dtype=np.float64)[f] if len(f) else None
                 tex = None if image is None else np.asarray(image.convert("RGB"), dtype=np.float64) / 255.0
-                if tex is not None and not (tex == tex[:1, :1]).all():
+                if tex is not None and not (tex.shape[0] * tex.shape[1] <= 4 and (tex == tex[:1, :1]).all()):
                     out.texture = tex
-                elif tex is not None:  # one colour, e.g. the 2 x 2 image trimesh makes for an OBJ with UVs and
-                    # no material: a flat colour, not a texture to bake into at its size (issue 25)
+                elif tex is not None:  # the one-colour 2 x 2 image trimesh makes for an OBJ with UVs and no
+                    # material: a flat colour, not a texture to bake into at its size (issue 25)
                     out.vertex_rgb = np.tile(tex[0, 0], (len(v), 1))
                 else:
                     colour = getattr(material, "main_color", None)

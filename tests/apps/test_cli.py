@@ -428,3 +428,44 @@ def test_cli_help_lists_the_registered_methods_and_losses(capsys):
         main(["transfer", "--help"])
     out = " ".join(capsys.readouterr().out.split())
     assert all(m in out for m in methods.available()) and all(loss in out for loss in LOSSES)
+
+
+# ---------------------------------------------------------------------------- textured meshes
+@pytest.fixture()
+def box_obj(tmp_path):
+    """A cube as users' tools write it: an OBJ with no UVs and no colours."""
+    import trimesh
+
+    p = tmp_path / "in" / "box.obj"
+    p.parent.mkdir(exist_ok=True)
+    p.write_text(trimesh.exchange.obj.export_obj(trimesh.creation.box(), include_normals=False))
+    return p
+
+
+def test_transfer_texture_on_a_mesh_without_uvs_writes_a_textured_glb_and_its_sheet(tmp_path, inputs, box_obj):
+    import trimesh
+
+    _, style = inputs
+    out = tmp_path / "out"
+    out.mkdir()
+    rc = main(["transfer", str(box_obj), str(style), "-o", str(out / "r.glb"), "--render", str(out / "sheet.png"),
+               "--texture-size", "64", "--method", "reinhard", "--quiet"])
+    assert rc == 0 and _files(out) == ["r.glb", "r.json", "sheet.png"]
+    info = json.loads((out / "r.json").read_text())["info"]["mesh"]
+    assert info["atlas"] == "xatlas" and max(info["texture"]) == 64
+    glb = trimesh.load(out / "r.glb", force="mesh")
+    assert glb.visual.material.baseColorTexture.size == (info["texture"][1], info["texture"][0])
+
+
+@pytest.mark.parametrize("flags, option", [(["--texture-size", "0"], "texture_size"),
+                                           (["--texture-size", "100000"], "texture_size"),
+                                           (["--texture"], "holds no texture")])
+def test_transfer_texture_bad_size_or_format_refused_before_any_work(tmp_path, inputs, box_obj, capsys, no_work,
+                                                                     flags, option):
+    _, style = inputs
+    out = tmp_path / "out"
+    out.mkdir()
+    output = out / ("r.ply" if option == "holds no texture" else "r.glb")
+    rc = main(["transfer", str(box_obj), str(style), "-o", str(output), *flags, "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2 and option in err and _files(out) == []
