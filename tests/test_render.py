@@ -1,4 +1,5 @@
-"""render: shapes and dtypes, colours that reach the pixels, the flat top view, contact sheets."""
+"""render: shapes and dtypes, colours that reach the pixels, the flat top view, contact sheets; which way is up
+and the views chosen from the object (a facade face-on, a Y-up asset upright, strays left out of the frame)."""
 
 from __future__ import annotations
 
@@ -12,8 +13,9 @@ from PIL import Image
 from pointstyle import PointCloud, render, sheet
 from pointstyle.io import image_to_cloud
 from pointstyle.grid import is_flat
-from pointstyle.render import DEFAULT_VIEWS, render_views, save_png
-from pointstyle.errors import OutputExistsError
+from pointstyle.render import (DEFAULT_VIEWS, auto_views, parse_up, render_views, save_png, up_for_file, up_frame,
+                               up_from_cameras)
+from pointstyle.errors import ConfigError, OutputExistsError
 
 
 def _solid(cloud: PointCloud, rgb) -> PointCloud:
@@ -152,3 +154,196 @@ def test_a_dense_random_cloud_renders_without_holes():
     yy, xx = np.mgrid[:96, :96]
     inside = (xx - 47.5) ** 2 + (yy - 47.5) ** 2 < (0.9 * 48 / 1.05) ** 2
     assert not (~_foreground(img, (0, 0, 0)))[inside].any()
+
+
+# ---------------------------------------------------------------------------- up and the views chosen from the object
+def _facade(normal_azimuth: float, sign: float = 1.0, n: int = 6000, width: float = 4.0, height: float = 3.0,
+            seed: int = 0) -> PointCloud:
+    """A thin vertical slab (a facade scan): ``width`` x ``height``, 2 % of the width thick, every normal
+    facing ``sign`` times the horizontal direction at ``normal_azimuth`` degrees; the half on the viewer's
+    left (seen from the side the normals face) red, the right half green."""
+    rng = np.random.default_rng(seed)
+    a = np.radians(normal_azimuth)
+    normal = sign * np.array([np.cos(a), np.sin(a), 0.0])
+    across = np.cross([0.0, 0.0, 1.0], normal)  # screen right for a viewer on the normals' side
+    s = rng.uniform(-width / 2, width / 2, n)
+    z = rng.uniform(0.0, height, n)
+    t = rng.uniform(0.0, 0.02 * width, n)
+    xyz = s[:, None] * across + z[:, None] * np.array([0.0, 0.0, 1.0]) + t[:, None] * normal
+    rgb = np.where(s[:, None] < 0, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    return PointCloud.create(xyz, np.tile(normal, (n, 1)), rgb, dtype=torch.float64)
+
+
+def _sides(img: np.ndarray) -> tuple[float, float]:
+    """Of the red and green pixels, the share of red in the left half and of green in the right half."""
+    red = (img[..., 0] > 200) & (img[..., 1] < 80)
+    green = (img[..., 1] > 200) & (img[..., 0] < 80)
+    half = img.shape[1] // 2
+    return red[:, :half].sum() / max(red.sum(), 1), green[:, half:].sum() / max(green.sum(), 1)
+
+
+@pytest.mark.parametrize("azimuth", [90.0, 120.0])  # the x-z plane; a facade the fixed views see edge-on
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_a_facade_is_seen_face_on_from_the_side_it_faces(azimuth, sign):
+    cloud = _facade(azimuth, sign)
+    img = render(cloud, size=96, shading=0.0)
+    old = render(cloud, DEFAULT_VIEWS[0], size=96, shading=0.0)  # the fixed view every render used to take
+    cover = _foreground(img).mean()
+    assert cover > 0.55, f"face-on, a 4 x 3 facade fills most of the frame, got {cover:.2f}"
+    assert cover > 1.5 * _foreground(old).mean()
+    if azimuth == 120.0:
+        assert _foreground(old).mean() < 0.15, "the fixed view saw this facade edge-on"
+    left_red, right_green = _sides(img)
+    assert left_red > 0.97 and right_green > 0.97, "seen from the front, not mirrored from behind"
+    second = render_views(cloud, size=96)[1]  # obliquely, from the same side
+    assert min(_sides(second)) > 0.97 and _foreground(second).mean() > 0.3
+
+
+def _y_up_cone(n: int = 4000, seed: int = 0) -> PointCloud:
+    """A cone standing on +y (a glTF-style asset): apex at y = 2, base disc of radius 0.6 at y = 0;
+    the top third red, the rest grey, one colour per side of the x = 0 plane so a mirror shows."""
+    rng = np.random.default_rng(seed)
+    r, hgt = 0.6, 2.0
+    m = int(n * 0.8)
+    u = np.sqrt(rng.uniform(0, 1, m))  # uniform over the lateral area: radius fraction from the apex
+    th = rng.uniform(0, 2 * np.pi, m)
+    side = np.stack([u * r * np.cos(th), hgt * (1 - u), u * r * np.sin(th)], 1)
+    side_n = np.stack([hgt * np.cos(th), np.full(m, r), hgt * np.sin(th)], 1)
+    rr = r * np.sqrt(rng.uniform(0, 1, n - m))
+    tb = rng.uniform(0, 2 * np.pi, n - m)
+    base = np.stack([rr * np.cos(tb), np.zeros(n - m), rr * np.sin(tb)], 1)
+    xyz = np.concatenate([side, base])
+    nrm = np.concatenate([side_n / np.linalg.norm(side_n, axis=1, keepdims=True), np.tile([0, -1.0, 0], (n - m, 1))])
+    rgb = np.where(xyz[:, 1:2] > hgt * 2 / 3, [1.0, 0.0, 0.0], np.where(xyz[:, :1] > 0, [0.5, 0.5, 0.7], [0.7, 0.7, 0.5]))
+    return PointCloud.create(xyz, nrm, rgb, dtype=torch.float64)
+
+
+def _y_up_to_z_up(cloud: PointCloud) -> PointCloud:
+    """The same object turned Z-up as Blender imports a glTF: (x, y, z) -> (x, -z, y)."""
+    def turn(a):
+        return torch.stack([a[:, 0], -a[:, 2], a[:, 1]], 1)
+
+    return PointCloud(turn(cloud.xyz), turn(cloud.normals), cloud.rgb)
+
+
+def test_a_y_up_object_with_up_y_renders_as_the_object_turned_z_up():
+    cone = _y_up_cone()
+    turned = _y_up_to_z_up(cone)
+    for up in ("+y", "y", (0.0, 1.0, 0.0), (0.0, 3.0, 0.0)):
+        np.testing.assert_array_equal(render(cone, up=up, size=64), render(turned, size=64))
+    np.testing.assert_array_equal(render(cone, (75.0, 35.0), up="+y", size=64), render(turned, (75.0, 35.0), size=64))
+    assert auto_views(cone, "+y") == auto_views(turned, "+z")
+    for a, b in zip(render_views(cone, up="+y", size=48), render_views(turned, up="z", size=48)):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(sheet([("c", cone)], up="+y", size=40), sheet([("c", turned)], size=40))
+    np.testing.assert_array_equal(sheet([("c", cone, "+y")], size=40), sheet([("c", turned)], size=40))
+    # upright: the red tip at the top of the frame; with the default +z the cone lies on its side
+    upright, lying = render(cone, up="+y", size=64, shading=0.0), render(cone, size=64, shading=0.0)
+    rows = np.nonzero((upright[..., 0] > 200) & (upright[..., 1] < 80))[0]
+    assert rows.size and rows.max() < 64 * 0.45
+    rows = np.nonzero((lying[..., 0] > 200) & (lying[..., 1] < 80))[0]
+    assert rows.size and rows.max() > 64 * 0.45
+
+
+def test_a_closed_elongated_object_is_seen_three_quarter_on_its_broad_side(sphere):
+    """A box long along x: the broad side faces +-y; the first view is 30 deg off it, the second opposite.
+    A round object keeps the fixed views."""
+    rng = np.random.default_rng(0)
+    xyz = rng.uniform(-1, 1, (6000, 3)) * [2.0, 0.5, 0.5]
+    face = np.argmax(np.abs(xyz) / [2.0, 0.5, 0.5], axis=1)  # push each point onto its nearest face
+    xyz[np.arange(6000), face] = np.sign(xyz[np.arange(6000), face]) * np.array([2.0, 0.5, 0.5])[face]
+    nrm = np.zeros_like(xyz)
+    nrm[np.arange(6000), face] = np.sign(xyz[np.arange(6000), face])
+    box = PointCloud.create(xyz, nrm, np.full_like(xyz, 0.5))
+    (az1, el1), (az2, el2) = auto_views(box)
+    assert abs(az1 - 120.0) < 3 and abs(az2 - 300.0) < 3 and el1 == el2 == 20.0
+    assert auto_views(sphere) == list(DEFAULT_VIEWS)
+
+
+def test_a_surface_facing_up_is_seen_from_above():
+    yy, xx = np.mgrid[-1:1:60j, -1:1:60j]
+    xyz = np.stack([xx, yy, 0.1 * np.sin(3 * xx)], -1).reshape(-1, 3)
+    nrm = np.stack([-0.3 * np.cos(3 * xx), 0 * xx, np.ones_like(xx)], -1).reshape(-1, 3)
+    terrain = PointCloud.create(xyz, nrm)
+    assert not is_flat(terrain)
+    assert [el for _, el in auto_views(terrain)] == [60.0, 60.0]
+    assert [el for _, el in auto_views(terrain, "-z")] == [-60.0, -60.0]  # upside down: seen from below
+
+
+def test_stray_points_do_not_shrink_the_object(sphere):
+    """A sparse reconstruction's outliers: a few points far away leave the frame (and the views) to the object."""
+    rng = np.random.default_rng(1)
+    far = rng.uniform(-40, 40, (8, 3))
+    xyz = np.concatenate([sphere.xyz.numpy(), far])
+    strays = PointCloud.create(xyz, np.concatenate([sphere.normals.numpy(), np.tile([0, 0, 1.0], (8, 1))]),
+                               np.concatenate([sphere.rgb.numpy(), np.zeros((8, 3))]))
+    a, b = _foreground(render(sphere, size=64)), _foreground(render(strays, size=64))
+    assert b.mean() > 0.3 and (a == b).mean() > 0.97
+    assert auto_views(strays) == auto_views(sphere)
+
+
+@pytest.mark.parametrize("up, want", [("z", (0, 0, 1)), ("+Y", (0, 1, 0)), (" -x ", (-1, 0, 0)), ("-z", (0, 0, -1)),
+                                      ((0, 0, 5), (0, 0, 1)), ("0,-2,0", (0, -1, 0)), (None, (0, 0, 1))])
+def test_parse_up_and_its_frame(up, want):
+    u = parse_up(up)
+    np.testing.assert_allclose(u, want)
+    R = up_frame(up)
+    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+    assert np.linalg.det(R) == pytest.approx(1.0)
+    np.testing.assert_array_equal(R[:, 2], u)  # exact: an axis up gives a matrix of 0 and +-1
+    assert set(np.unique(R)) <= {-1.0, 0.0, 1.0}
+
+
+def test_up_frame_of_any_vector_is_a_rotation_onto_it():
+    for v in np.random.default_rng(0).normal(size=(20, 3)):
+        R = up_frame(v)
+        np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+        np.testing.assert_allclose(R[:, 2], v / np.linalg.norm(v), atol=1e-12)
+    np.testing.assert_array_equal(up_frame("+y"), [[1, 0, 0], [0, 0, 1], [0, -1, 0]])  # x stays, y becomes -z
+
+
+@pytest.mark.parametrize("bad", ["w", "", "+", "up", "0,0,0", (0, 0, 0), (1, 2), "1,2,x", (np.nan, 0, 1), [[1, 0]],
+                                 object()])
+def test_a_bad_up_is_a_config_error_naming_it(sphere, bad):
+    for call in (lambda: render(sphere, up=bad), lambda: render_views(sphere, up=bad), lambda: auto_views(sphere, bad),
+                 lambda: sheet([("a", sphere)], up=bad), lambda: sheet([("a", sphere, bad)])):
+        with pytest.raises(ConfigError, match="up must be"):
+            call()
+    with pytest.raises(ConfigError, match="--up must be"):
+        parse_up(bad, "--up")
+
+
+def test_up_for_file():
+    assert [up_for_file(p) for p in ("a.glb", "B.GLTF", "c.obj", "d.ply", "e.pcd", "f.stl", "g.off", "h.png", None)] \
+        == ["+y", "+y", "+y", "+z", "+z", "+z", "+z", "+z", "+z"]
+    assert up_for_file("sparse/0/points3D.txt") == "-y" and up_for_file("points3D.bin") == "-y"
+
+
+def test_up_from_cameras():
+    from pointstyle.capture import Camera
+
+    def cam(yaw, pitch):  # an upright camera (image up = world -y ... turned): world up is -y here
+        cy, sy, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch)
+        Ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])  # about the world's (down) y axis
+        Rx = np.array([[1, 0, 0], [0, cp, -sp], [0, sp, cp]])  # tilted towards the object
+        return Camera(K=np.eye(3), R=Rx @ Ry.T, t=np.zeros(3), width=4, height=4)
+
+    orbit = [cam(y, 0.3) for y in np.linspace(0, 2 * np.pi, 12, endpoint=False)]
+    np.testing.assert_allclose(up_from_cameras(orbit), [0, -1, 0], atol=1e-9)  # the tilts cancel over the orbit
+    flipped = orbit + [Camera(K=np.eye(3), R=np.diag([1.0, -1, -1]) @ c.R, t=np.zeros(3), width=4, height=4)
+                       for c in orbit]
+    with pytest.raises(ConfigError, match="up"):
+        up_from_cameras(flipped)
+    with pytest.raises(ConfigError, match="up"):
+        up_from_cameras([])
+
+
+def test_sheet_columns_take_their_own_up_and_views(sphere):
+    cone = _y_up_cone(1500)
+    views = [(10.0, 5.0), (100.0, 40.0)]
+    img = sheet([("a", cone, "+y", views), ("b", sphere)], size=40)
+    np.testing.assert_array_equal(img[22:62, 0:40], render(cone, views[0], up="+y", size=40))
+    np.testing.assert_array_equal(img[62:102, 0:40], render(cone, views[1], up="+y", size=40))
+    np.testing.assert_array_equal(img[22:62, 40:80], render(sphere, size=40))
+    with pytest.raises(ConfigError, match="views"):
+        sheet([("a", cone, None, views[:1]), ("b", sphere)], size=40)
