@@ -11,7 +11,7 @@ know where a cloud came from, so its default is +z; :func:`up_for_file` gives
 the convention of a file format (+y for glTF / GLB, whose specification says
 +Y up, and for OBJ, +Y up in practice; -y for a COLMAP point list, whose world
 is a camera's frame, y down; +z otherwise) and :func:`up_from_cameras` the
-"up" of a capture's photos. The command line uses them unless ``--up`` is
+"up" of a capture's cameras. The command line uses them unless ``--up`` is
 given. Azimuths are measured in the plane normal to ``up``, in the frame the
 +z frame is turned into by the smallest rotation that takes +z to ``up`` (for
 +y: x stays, y becomes -z, as Blender imports a glTF), so a view means the same
@@ -137,21 +137,31 @@ def up_for_file(path: Union[str, os.PathLike, None]) -> str:
 
 
 def up_from_cameras(cameras: Sequence[Any]) -> np.ndarray:
-    """The up of a capture: the mean "up" of its photos (``-R[1]``, the image's
-    upward direction, of each :class:`pointstyle.capture.Camera`), normalised.
+    """The up of a capture, from its cameras (:class:`pointstyle.capture.Camera`: rows of ``R`` are the
+    image's right, down and forward directions in the world).
 
-    Photos are taken upright, so their mean up is the world's up whatever frame
-    the reconstruction chose; tilts towards the object cancel over an orbit.
+    Photos are taken level (no roll) even when tilted towards the object, so
+    the world's up is the direction square to every camera's right: where the
+    cameras turn about it (an orbit, an arc in front of a facade) that is the
+    least eigenvector of their rights' scatter, signed as the photos' mean up
+    (``-R[1]``). Cameras that all face one way fix no such direction; then it is
+    the photos' mean up less its part along their common right (their tilt
+    towards the object stays in it).
 
     Raises:
         ConfigError: no cameras, or their ups cancel out (photos upside down as
             often as upright).
     """
-    ups = np.array([-np.asarray(c.R, dtype=np.float64)[1] for c in cameras]).reshape(-1, 3)
-    mean = ups.mean(0) if len(ups) else np.zeros(3)
+    R = np.array([np.asarray(c.R, dtype=np.float64) for c in cameras]).reshape(-1, 3, 3)
+    mean = -R[:, 1].mean(0) if len(R) else np.zeros(3)
     if not np.isfinite(mean).all() or np.linalg.norm(mean) < 0.1:
-        raise ConfigError(f"the {len(ups)} camera(s) agree on no up direction; give up= explicitly")
-    return mean / np.linalg.norm(mean)
+        raise ConfigError(f"the {len(R)} camera(s) agree on no up direction; give up= explicitly")
+    right = R[:, 0]
+    w, v = np.linalg.eigh(right.T @ right / len(right))
+    up = v[:, 0] * np.sign(v[:, 0] @ mean)
+    if w[1] < 0.01 or w[0] > 0.1 or up @ mean < 0.5 * np.linalg.norm(mean):  # one way, or rolled: the mean up
+        up = mean - (mean @ v[:, 2]) * v[:, 2]
+    return up / np.linalg.norm(up)
 
 
 def _camera(azimuth: float, elevation: float) -> np.ndarray:
@@ -371,10 +381,11 @@ def sheet(
     Args:
         columns: ``[(label, cloud), ...]``, e.g. content / style / result; an
             entry may be ``(label, cloud, up)`` (its own up; ``None``: the
-            sheet's) or ``(label, cloud, up, views)`` (its own views too: give a
-            result the views of its content, so the two columns match).
-        views: the rows, (azimuth, elevation) about each column's up; ``None``
-            (the default): each column's own :func:`auto_views`.
+            sheet's) or ``(label, cloud, up, views)`` (its own views too).
+        views: the rows, (azimuth, elevation) about each column's up. ``None``
+            (the default): the :func:`auto_views` of the first column that is
+            not flat, shared by every column with the same up, so a content and
+            its results are seen alike; a column with another up takes its own.
         up: which way is up (:func:`parse_up`) for the columns that do not say.
         size: tile side in pixels.
         caption: a line of text under the sheet.
@@ -389,8 +400,16 @@ def sheet(
         label, cloud = entry[0], entry[1]
         col_up = entry[2] if len(entry) > 2 and entry[2] is not None else up
         col_views = entry[3] if len(entry) > 3 and entry[3] is not None else views
-        plan.append((label, cloud, col_up, list(col_views) if col_views is not None else auto_views(cloud, col_up)))
-    rows = {len(v) for _, _, _, v in plan}
+        plan.append([label, cloud, col_up, None if col_views is None else list(col_views)])
+    shared: dict[tuple, list[View]] = {}  # per up: the views of the first 3-D column with it
+    for item in plan:
+        key = tuple(parse_up(item[2]))
+        if item[3] is None and key not in shared and not is_flat(item[1]):
+            shared[key] = auto_views(item[1], item[2])
+    for item in plan:
+        if item[3] is None:
+            item[3] = shared.get(tuple(parse_up(item[2]))) or list(DEFAULT_VIEWS)  # flat beside no 3-D column
+    rows = {len(v) for *_, v in plan}
     if len(rows) > 1:
         raise ConfigError(f"sheet: every column needs the same number of views, got {sorted(rows)}")
     nrows = rows.pop() if rows else len(views or DEFAULT_VIEWS)

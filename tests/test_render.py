@@ -214,7 +214,8 @@ def _y_up_cone(n: int = 4000, seed: int = 0) -> PointCloud:
     base = np.stack([rr * np.cos(tb), np.zeros(n - m), rr * np.sin(tb)], 1)
     xyz = np.concatenate([side, base])
     nrm = np.concatenate([side_n / np.linalg.norm(side_n, axis=1, keepdims=True), np.tile([0, -1.0, 0], (n - m, 1))])
-    rgb = np.where(xyz[:, 1:2] > hgt * 2 / 3, [1.0, 0.0, 0.0], np.where(xyz[:, :1] > 0, [0.5, 0.5, 0.7], [0.7, 0.7, 0.5]))
+    grey = np.where(xyz[:, :1] > 0, [0.5, 0.5, 0.7], [0.7, 0.7, 0.5])
+    rgb = np.where(xyz[:, 1:2] > hgt * 2 / 3, [1.0, 0.0, 0.0], grey)
     return PointCloud.create(xyz, nrm, rgb, dtype=torch.float64)
 
 
@@ -322,14 +323,20 @@ def test_up_for_file():
 def test_up_from_cameras():
     from pointstyle.capture import Camera
 
-    def cam(yaw, pitch):  # an upright camera (image up = world -y ... turned): world up is -y here
-        cy, sy, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch)
+    def cam(yaw, pitch, roll=0.0):  # a level camera (world up is -y here), turned and tilted down at the object
+        cy, sy, cp, sp, cr, sr = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch), np.cos(roll), np.sin(roll)
         Ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])  # about the world's (down) y axis
-        Rx = np.array([[1, 0, 0], [0, cp, -sp], [0, sp, cp]])  # tilted towards the object
-        return Camera(K=np.eye(3), R=Rx @ Ry.T, t=np.zeros(3), width=4, height=4)
+        Rx = np.array([[1, 0, 0], [0, cp, -sp], [0, sp, cp]])  # tilted
+        Rz = np.array([[cr, -sr, 0], [sr, cr, 0], [0, 0, 1]])  # rolled
+        return Camera(K=np.eye(3), R=Rz @ Rx @ Ry.T, t=np.zeros(3), width=4, height=4)
 
     orbit = [cam(y, 0.3) for y in np.linspace(0, 2 * np.pi, 12, endpoint=False)]
-    np.testing.assert_allclose(up_from_cameras(orbit), [0, -1, 0], atol=1e-9)  # the tilts cancel over the orbit
+    np.testing.assert_allclose(up_from_cameras(orbit), [0, -1, 0], atol=1e-9)
+    arc = [cam(y, 0.3 + 0.1 * (i % 2)) for i, y in enumerate(np.radians(np.linspace(-35, 35, 8)))]
+    assert -np.asarray(arc[0].R)[1] @ [0, -1, 0] < 0.96  # each photo's up leans towards the object ...
+    np.testing.assert_allclose(up_from_cameras(arc), [0, -1, 0], atol=1e-9)  # ... the level rights do not
+    ahead = [cam(0.0, 0.3), cam(0.0, 0.3, roll=0.02), cam(0.0, 0.3, roll=-0.02)]  # all one way: the mean up
+    np.testing.assert_allclose(up_from_cameras(ahead), -np.asarray(ahead[0].R)[1], atol=1e-3)
     flipped = orbit + [Camera(K=np.eye(3), R=np.diag([1.0, -1, -1]) @ c.R, t=np.zeros(3), width=4, height=4)
                        for c in orbit]
     with pytest.raises(ConfigError, match="up"):
@@ -347,3 +354,17 @@ def test_sheet_columns_take_their_own_up_and_views(sphere):
     np.testing.assert_array_equal(img[22:62, 40:80], render(sphere, size=40))
     with pytest.raises(ConfigError, match="views"):
         sheet([("a", cone, None, views[:1]), ("b", sphere)], size=40)
+
+
+def test_sheet_columns_share_the_first_objects_views(sphere):
+    """By default every column with the same up is seen from the first 3-D column's views (a content and
+    its results alike; an image column is seen from above); a column with another up takes its own."""
+    facade, cone = _facade(120.0, n=2000), _y_up_cone(1500)
+    image = image_to_cloud(_quadrant_image())
+    img = sheet([("img", image), ("facade", facade), ("sphere", sphere), ("cone", cone, "+y")], size=40)
+    v = auto_views(facade)
+    assert v != auto_views(sphere)
+    np.testing.assert_array_equal(img[22:62, 0:40], render(image, size=40))
+    for j, (c, u, vs) in enumerate([(facade, None, v), (sphere, None, v), (cone, "+y", auto_views(cone, "+y"))], 1):
+        np.testing.assert_array_equal(img[22:62, 40 * j:40 * j + 40], render(c, vs[0], up=u, size=40))
+        np.testing.assert_array_equal(img[62:102, 40 * j:40 * j + 40], render(c, vs[1], up=u, size=40))
