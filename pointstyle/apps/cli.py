@@ -1,13 +1,13 @@
 """The ``pointstyle`` command line.
 
     pointstyle transfer CONTENT STYLE --output OUT.ply [--steps N] [--seed S]
-                        [--style-scale X] [--offsets] [--render OUT.png] [--force]
+                        [--style-scale X] [--offsets] [--render OUT.png] [--up AXIS] [--force]
     pointstyle demo --out DIR [--steps N] [--force]
-    pointstyle render CLOUD --output X.png [--force]
+    pointstyle render CLOUD --output X.png [--up AXIS] [--force]
     pointstyle reconstruct CAPTURE --output CLOUD.ply [--mesh MESH.glb] [--resolution N] [--force]
     pointstyle photos CAPTURE STYLE --out DIR [--steps N] [--resolution N] [--force]
     pointstyle bench --suite quick|full --out DIR
-    pointstyle sweep CONFIG.toml --out DIR [--workers N] [--ray ADDRESS|local] [--only K=V] [--limit N]
+    pointstyle sweep CONFIG.toml --out DIR [--workers N] [--ray ADDRESS|local] [--only K=V] [--limit N] [--up AXIS]
     pointstyle networks train NAME [--minutes M] [--seed S] [--out DIR] [--force]
     pointstyle networks eval NAME [--random-weights] [--samples N] [--weights-dir DIR]
 
@@ -89,6 +89,35 @@ def _write_json(data: dict, path: Path, force: bool = True, what: str = "output"
     write_json(data, path, force=force, what=what)
 
 
+UP_HELP = ("which way is up in the renders: x, y, z (optionally signed: -y) or X,Y,Z (default: +y for .glb / "
+           ".gltf / .obj, a COLMAP points3D file's capture cameras, else +z); not --direction")
+
+
+def _render_up(given: Optional[str], path) -> object:
+    """The up of a render: ``--up`` when given (a ConfigError naming ``--up`` if it is no axis), else the
+    convention of the file (:func:`pointstyle.render.up_for_file`); for a COLMAP point list, the mean up of
+    the photos of the capture it belongs to (its folder, or the one above ``sparse/``), where that reads."""
+    from ..render import parse_up, up_for_file, up_from_cameras
+
+    if given is not None:
+        return parse_up(given, "--up")
+    if path is None or not isinstance(path, (str, os.PathLike)):
+        return None
+    p = Path(path)
+    up = up_for_file(p)
+    if up == "-y":  # a COLMAP point list: its capture's cameras know better
+        from ..capture import read_capture
+        from ..errors import PointstyleError
+
+        roots = [p.parent] + [d.parent for d in (p.parent, p.parent.parent) if d.name == "sparse"]
+        for root in roots:
+            try:
+                return up_from_cameras(read_capture(root).cameras)
+            except PointstyleError:
+                continue
+    return up
+
+
 def _config_from_args(args: argparse.Namespace):
     from ..config import StyleConfig
     from ..errors import ConfigError
@@ -139,7 +168,7 @@ def _config_from_args(args: argparse.Namespace):
 
 
 def _run_transfer(content, style, cfg, output: Path, render_path: Optional[Path], force: bool,
-                  method: str = "pointstyle", make_folder: Optional[Path] = None) -> dict:
+                  method: str = "pointstyle", make_folder: Optional[Path] = None, up=None, style_up=None) -> dict:
     from ..io import save
     from ..stylize import stylize
     from ..render import save_png, sheet
@@ -162,7 +191,7 @@ def _run_transfer(content, style, cfg, output: Path, render_path: Optional[Path]
             what = f"{result.config.network} ({'weight-free' if init == 'none' else init + ' weights'}), {result.info.get('style_loss', cfg.style_loss)}"
         else:
             what = f"baseline {method}"
-        img = sheet([("content", content), ("style", style), ("result", result.cloud)],
+        img = sheet([("content", content, up), ("style", style, style_up), ("result", result.cloud, up)],
                     caption=f"{what}, {max(result.steps - 1, 0)} steps, {result.seconds:.1f} s")
     if make_folder is not None:  # made only now that there is something to put in it
         make_folder.mkdir(parents=True, exist_ok=True)
@@ -192,6 +221,7 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
     _check(output.with_suffix(".json"), "--output's summary", args.force, JSON_EXTS)
     _check(render_path, "--render", args.force, PNG_EXTS)
     _check_distinct([("--output", output), ("--render", render_path)])
+    up, style_up = _render_up(args.up, args.content), _render_up(args.up, args.style)
     cfg = _config_from_args(args)
     cfg.validate()
     if is_mesh_input(args.content):  # a mesh in gives a mesh out: stylize reads it, faces kept
@@ -210,7 +240,8 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
             raise ConfigError(f"--texture: the content {args.content} is a point cloud, not a mesh with a UV map")
         content = load(args.content, args.points)
     style = load(args.style)
-    summary = _run_transfer(content, style, cfg, output, render_path, args.force, args.method)
+    summary = _run_transfer(content, style, cfg, output, render_path, args.force, args.method, up=up,
+                            style_up=style_up)
     print(f"wrote {output} ({max(summary['steps'] - 1, 0)} steps, {summary['seconds']:.1f} s, stop: {summary['stop_reason']})")
     if render_path:
         print(f"wrote {render_path}")
@@ -256,10 +287,11 @@ def _cmd_render(args: argparse.Namespace) -> int:
     _check(output, "--output", args.force, PNG_EXTS)
     if args.size < 8 or args.size > 8192:
         raise ConfigError(f"--size must be between 8 and 8192 pixels, got {args.size}")
+    up = _render_up(args.up, args.cloud)
     cloud = load(args.cloud)
     import numpy as np
 
-    views = render_views(cloud, size=args.size)
+    views = render_views(cloud, up=up, size=args.size)
     save_png(np.concatenate(views, axis=1), output, force=args.force, what="--output")
     print(f"wrote {output}")
     return 0
@@ -331,9 +363,11 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from .sweep import parse_only, run_sweep
 
+    if args.up is not None:
+        _render_up(args.up, None)  # a ConfigError naming --up
     res = run_sweep(args.config, args.out, workers=args.workers, ray=args.ray, threads=args.threads,
                     only=parse_only(args.only), limit=args.limit, retry_failed=True if args.retry_failed else None,
-                    log=None if args.quiet else print)
+                    log=None if args.quiet else print, up=args.up)
     print(f"{res['ran']} run(s) done ({res['failed']} failed), {res['skipped']} skipped as finished, "
           f"{res['seconds']:.0f} s; wrote {res['csv']}" + (f", {res['sheet']} and {res['heatmap']}" if res['sheet']
                                                             else ""))
@@ -494,6 +528,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "vertex colours) as .ply / .obj / .glb / .gltf / .off, or .pcd for its stylised samples "
                         "(a .json summary is written beside it)")
     t.add_argument("--render", default=None, help="also write a content / style / result sheet PNG")
+    t.add_argument("--up", default=None, metavar="AXIS", help=UP_HELP)
     t.add_argument("--points", type=int, default=None,
                    help="surface samples of a mesh content: at least this many and one per vertex (default 10000)")
     t.add_argument("--texture", action="store_true",
@@ -507,10 +542,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_style_options(d, 150)
     d.set_defaults(func=_cmd_demo)
 
-    r = sub.add_parser("render", help="render a cloud to PNG from two views")
+    r = sub.add_parser("render", help="render a cloud to PNG from two views chosen from the object")
     r.add_argument("cloud")
     r.add_argument("--output", "-o", required=True)
     r.add_argument("--size", type=int, default=384)
+    r.add_argument("--up", default=None, metavar="AXIS", help=UP_HELP)
     r.add_argument("--force", action="store_true")
     r.set_defaults(func=_cmd_render)
 
@@ -565,6 +601,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="run only the runs with these labels (repeatable; e.g. --only network=local)")
     sw.add_argument("--limit", type=int, default=None, help="run at most this many of the selected runs")
     sw.add_argument("--retry-failed", dest="retry_failed", action="store_true", help="rerun runs recorded as failed")
+    sw.add_argument("--up", default=None, metavar="AXIS",
+                    help="which way is up in the run renders: x, y, z (optionally signed) or X,Y,Z (default: "
+                         "the config's [sweep] up, else +y for a .glb / .gltf / .obj content, else +z)")
     sw.add_argument("--quiet", action="store_true", help="no line per run")
     sw.set_defaults(func=_cmd_sweep)
 
@@ -601,12 +640,27 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: options whose value may be a negative axis, "-y", which argparse would read as an option
+AXIS_OPTIONS = ("--up", "--direction")
+
+
+def _glue_negative_axes(argv: Sequence[str]) -> list[str]:
+    """``--up -y`` as ``--up=-y`` (and ``--direction -x``), so a negative axis reads as a value."""
+    out: list[str] = []
+    for a in argv:
+        if out and out[-1] in AXIS_OPTIONS and len(a) == 2 and a[0] == "-" and a[1].lower() in "xyz":
+            out[-1] = f"{out[-1]}={a}"
+        else:
+            out.append(a)
+    return out
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Run the command line; returns the exit status (see the module docstring)."""
     from ..errors import PointstyleError
 
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_glue_negative_axes(sys.argv[1:] if argv is None else argv))
     show_traceback = os.environ.get("POINTSTYLE_TRACEBACK", "") not in ("", "0")
     try:
         return int(args.func(args) or 0)

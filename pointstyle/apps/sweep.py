@@ -13,6 +13,7 @@ The TOML file (every table but ``[grid]`` optional)::
     threads = 1                    # torch threads per run (see "Same table" below)
     score = true                   # metrics (pointstyle.evaluate_result) for each run
     render_size = 160              # pixels per view of each run's render
+    up = "+z"                      # which way is up in the renders (default: +y for a glTF/OBJ content, else +z)
 
     [fixed]                        # settings of every run
     pair = "blob-stripes"          # a pointstyle.data.pairs name, or {name=, content=PATH, style=PATH}
@@ -39,7 +40,9 @@ tap the network does not have, ``steps = 0``) fails that run only.
 
 Outputs in ``DIR``:
 
-- ``runs/<key>.ply``, ``runs/<key>.png`` (two views), ``runs/<key>.json`` (the
+- ``runs/<key>.ply``, ``runs/<key>.png`` (two views chosen from the object,
+  :func:`pointstyle.render.auto_views`; ``render_size`` and ``up`` are not part
+  of the key, so a resumed sweep keeps its finished renders), ``runs/<key>.json`` (the
   settings, the resolved config, seed, metrics, losses, seconds, peak memory,
   machine; or the error's type, message and traceback). ``<key>`` is a hash of
   the run's settings; the JSON is written last, so a run is finished exactly
@@ -98,7 +101,8 @@ __all__ = ["load_config", "plan", "run_sweep", "execute_run", "report", "SweepCo
            "RUN_KEYS", "SWEEP_KEYS"]
 
 #: keys of ``[sweep]``
-SWEEP_KEYS = ("name", "rows", "cols", "metric", "threads", "score", "render_size", "retry_failed", "description")
+SWEEP_KEYS = ("name", "rows", "cols", "metric", "threads", "score", "render_size", "up", "retry_failed",
+              "description")
 #: run keys that are not settings of the method
 RUN_KEYS = ("pair", "points", "method")
 #: runs.csv columns that depend on the machine, the worker or the moment, not on the settings
@@ -130,11 +134,24 @@ class SweepConfig:
     threads: int = 1
     score: bool = True
     render_size: int = 160
+    up: Any = None
+    """Which way is up in the renders (:func:`pointstyle.render.parse_up`); ``None``: each run's content file's
+    convention (:func:`pointstyle.render.up_for_file`: +y for glTF / OBJ), +z for a named pair."""
     retry_failed: bool = False
     description: str = ""
     base: Path = field(default_factory=Path.cwd)
     """Folder that relative paths (pair files, weights_dir) are read from: the TOML file's."""
     raw: dict = field(default_factory=dict)
+
+
+def _up_value(v: Any, what: str) -> Any:
+    """A render's up as the config keeps it (JSON-friendly: the string, or a list of three floats), checked."""
+    from ..render import parse_up
+
+    if v is None:
+        return None
+    parse_up(v, what)  # a ConfigError naming it
+    return v if isinstance(v, str) else [float(x) for x in v]
 
 
 def _method_keys(method: str) -> Optional[set[str]]:
@@ -232,6 +249,7 @@ def load_config(config: Union[PathLike, Mapping[str, Any]]) -> SweepConfig:
         threads=get("threads", int, 1, lambda v: v >= 1, "an integer >= 1"),
         score=get("score", bool, True),
         render_size=get("render_size", int, 160, lambda v: 16 <= v <= 2048, "an integer in 16..2048"),
+        up=_up_value(head.get("up"), f"{where}: [sweep] up"),
         retry_failed=get("retry_failed", bool, False),
         description=get("description", str, ""),
         base=base, raw=raw)
@@ -301,6 +319,7 @@ class Run:
     """``(type, message)`` when the settings cannot make a config (the run fails without running)."""
     score: bool = True
     render_size: int = 160
+    up: Any = None
 
     @property
     def label(self) -> str:
@@ -374,7 +393,7 @@ def plan(cfg: SweepConfig) -> list[Run]:
                 continue
             seen.add(key)
             runs.append(Run(key, {"method": method, "pair": pair, "points": points, "threads": cfg.threads,
-                                  **settings}, labels, resolved, plan_error, cfg.score, cfg.render_size))
+                                  **settings}, labels, resolved, plan_error, cfg.score, cfg.render_size, cfg.up))
     return runs
 
 
@@ -454,7 +473,7 @@ def _execute(task: dict, s: dict, record: dict, t0: float, scoped: bool) -> dict
     from ..config import StyleConfig
     from ..data.pairs import load_pair
     from ..io import save
-    from ..render import render_views
+    from ..render import render_views, up_for_file
     from ..stylize import stylize
 
     method = s.pop("method")
@@ -481,7 +500,10 @@ def _execute(task: dict, s: dict, record: dict, t0: float, scoped: bool) -> dict
         figures = score(content, style, result.cloud, cfg, normals=False)
         rec.update({k: figures[k] for k in SCORE_COLUMNS})
     size = int(task.get("render_size", 160))
-    png = _png_bytes(np.concatenate(render_views(result.cloud, size=size), axis=1))
+    up = task.get("up")
+    if up is None:
+        up = up_for_file(pair["content"]) if "content" in pair else None
+    png = _png_bytes(np.concatenate(render_views(result.cloud, up=up, size=size), axis=1))
     with tempfile.TemporaryDirectory(prefix="pointstyle-sweep-") as tmp:
         path = Path(tmp) / "result.ply"
         save(result.cloud, path)
@@ -501,7 +523,7 @@ def _method_settings(method: str) -> tuple[str, ...]:
 
 def _task(run: Run) -> dict[str, Any]:
     return {"key": run.key, "settings": run.settings, "labels": run.labels, "config": run.config,
-            "plan_error": run.plan_error, "score": run.score, "render_size": run.render_size}
+            "plan_error": run.plan_error, "score": run.score, "render_size": run.render_size, "up": run.up}
 
 
 # ----------------------------------------------------------------------------- executors
@@ -655,7 +677,7 @@ def _cores() -> int:
 def run_sweep(config: Union[PathLike, Mapping[str, Any]], out_dir: PathLike, *, workers: Optional[int] = None,
               ray: Optional[str] = None, threads: Optional[int] = None,
               only: Optional[Mapping[str, Sequence[str]]] = None, limit: Optional[int] = None, retry_failed: Optional[bool] = None,
-              log: Optional[Callable[[str], None]] = print) -> dict[str, Any]:
+              log: Optional[Callable[[str], None]] = print, up: Any = None) -> dict[str, Any]:
     """Run (or resume) a sweep into ``out_dir``; returns a summary.
 
     Args:
@@ -670,6 +692,7 @@ def run_sweep(config: Union[PathLike, Mapping[str, Any]], out_dir: PathLike, *, 
         limit: run at most this many of the (selected) runs.
         retry_failed: rerun runs recorded as failed (default the config's, false).
         log: called with one line per run (``None``: quiet).
+        up: which way is up in the renders (default the config's ``[sweep] up``; see :class:`SweepConfig`).
 
     Returns:
         ``{"runs": planned, "selected", "ran", "skipped", "failed", "seconds", "csv", "sheet", "heatmap"}``.
@@ -688,6 +711,8 @@ def run_sweep(config: Union[PathLike, Mapping[str, Any]], out_dir: PathLike, *, 
         cfg.threads = threads
     if retry_failed is not None:
         cfg.retry_failed = bool(retry_failed)
+    if up is not None:
+        cfg.up = _up_value(up, "up")
     cores = _cores()
     if workers is None:
         workers = max(1, cores // cfg.threads)

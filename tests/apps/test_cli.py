@@ -218,6 +218,114 @@ def test_render_refuses_to_overwrite_and_reports_missing(tmp_path, inputs, capsy
     assert not (tmp_path / "g.png").exists()
 
 
+def _render_module():
+    import importlib
+
+    return importlib.import_module("pointstyle.render")  # pointstyle.render is the function
+
+
+def test_render_up_reaches_the_render(tmp_path, inputs):
+    """``--up`` is the up of both views; a PLY is +z by default."""
+    R = _render_module()
+    content, _ = inputs
+    cloud = load(content)
+    for i, (flags, up) in enumerate([([], "+z"), (["--up", "y"], "+y"), (["--up", "0,2,0"], "+y"),
+                                     (["--up", "-X"], "-x")]):
+        out = tmp_path / f"r{i}.png"
+        assert main(["render", str(content), "-o", str(out), "--size", "40", *flags]) == 0
+        want = np.concatenate(R.render_views(cloud, up=up, size=40), axis=1)
+        np.testing.assert_array_equal(np.asarray(Image.open(out)), want)
+    assert not np.array_equal(R.render(cloud, up="+y", size=40), R.render(cloud, size=40))
+
+
+def test_render_a_gltf_is_y_up_unless_told(tmp_path):
+    """A .glb is +Y up (the glTF specification): a tall box along +y renders as the same box along +z would."""
+    import trimesh
+
+    R = _render_module()
+    box = trimesh.creation.box(extents=[0.6, 2.0, 0.3])
+    path = tmp_path / "tall.glb"
+    box.export(path)
+    cloud = load(path)
+    for flags, up in ([], "+y"), (["--up", "z"], "+z"):
+        out = tmp_path / f"r{len(flags)}.png"
+        assert main(["render", str(path), "-o", str(out), "--size", "40", *flags]) == 0
+        np.testing.assert_array_equal(np.asarray(Image.open(out)),
+                                      np.concatenate(R.render_views(cloud, up=up, size=40), axis=1))
+    img = np.asarray(Image.open(tmp_path / "r0.png"))[:, :40]
+    rows, cols = np.nonzero(np.any(img != 255, axis=-1))
+    assert rows.max() - rows.min() > 1.5 * (cols.max() - cols.min()), "standing: taller than wide"
+
+
+def test_render_colmap_points_take_their_capture_up(tmp_path, facade_capture):
+    """A COLMAP points3D.txt in a capture folder: up is the mean up of the capture's photos (the synthetic
+    facade's world is y down, so -y)."""
+    import shutil
+
+    from pointstyle.capture import read_capture
+    from pointstyle.reconstruct.synthetic import make_scene
+
+    R = _render_module()
+    cap_dir = tmp_path / "cap"
+    shutil.copytree(facade_capture, cap_dir)
+    cap = read_capture(cap_dir)
+    scene = make_scene("facade", resolution=0.04)
+    xyz = cap.from_unit(np.asarray(scene.vertices))
+    rows = [f"{i + 1} {x:.6f} {y:.6f} {z:.6f} 200 120 {40 + 200 * (x > xyz[:, 0].mean()):d} 0.5 1 {i}"
+            for i, (x, y, z) in enumerate(xyz)]
+    (cap_dir / "points3D.txt").write_text("# 3D point list\n" + "\n".join(rows) + "\n")
+    up = R.up_from_cameras(cap.cameras)
+    np.testing.assert_allclose(up, [0, -1, 0], atol=0.05)
+    out = tmp_path / "r.png"
+    assert main(["render", str(cap_dir / "points3D.txt"), "-o", str(out), "--size", "48"]) == 0
+    cloud = load(cap_dir / "points3D.txt")
+    np.testing.assert_array_equal(np.asarray(Image.open(out)),
+                                  np.concatenate(R.render_views(cloud, up=up, size=48), axis=1))
+    # a point list outside any capture: COLMAP's convention, -y
+    lone = tmp_path / "lone"
+    lone.mkdir()
+    shutil.copy(cap_dir / "points3D.txt", lone / "points3D.txt")
+    assert main(["render", str(lone / "points3D.txt"), "-o", str(tmp_path / "l.png"), "--size", "48"]) == 0
+    np.testing.assert_array_equal(np.asarray(Image.open(tmp_path / "l.png")),
+                                  np.concatenate(R.render_views(cloud, up="-y", size=48), axis=1))
+
+
+def test_transfer_up_reaches_the_sheet(tmp_path, inputs, monkeypatch):
+    """--up is the up of every column (the sheet gives the result its content's views)."""
+    R = _render_module()
+    seen = []
+    real = R.sheet
+
+    def spy(columns, **kw):
+        seen.append((list(columns), kw))
+        return real(columns, **kw)
+
+    monkeypatch.setattr(R, "sheet", spy)
+    content, style = inputs
+    for flags in ([], ["--up", "-y"]):
+        out = tmp_path / f"o{len(flags)}"
+        out.mkdir()
+        assert main(["transfer", str(content), str(style), "-o", str(out / "r.ply"), "--render", str(out / "s.png"),
+                     "--steps", "1", "--quiet", *flags]) == 0
+    (plain, _), (given, _) = seen
+    assert [c[2] for c in plain] == ["+z", "+z", "+z"]  # a .ply content, a .png style
+    assert all(np.allclose(R.parse_up(c[2]), [0, -1, 0]) for c in given)
+
+
+@pytest.mark.parametrize("bad", ["w", "0,0,0", "1,2", "up", "nan,0,1"])
+def test_a_bad_up_is_refused_before_any_work(tmp_path, inputs, capsys, bad):
+    content, style = inputs
+    out = tmp_path / "out"
+    out.mkdir()
+    for argv in (["render", str(content), "-o", str(out / "r.png"), "--up", bad],
+                 ["transfer", str(content), str(style), "-o", str(out / "r.ply"), "--render", str(out / "s.png"),
+                  "--steps", "1", "--quiet", "--up", bad]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("pointstyle: error: --up must be"), err
+        assert _files(out) == []
+
+
 # ---------------------------------------------------------------------------- demo
 def test_demo(tmp_path, capsys):
     out = tmp_path / "demo"

@@ -234,6 +234,8 @@ def test_interrupt_leaves_no_half_written_run(config, tmp_path, monkeypatch):
     ("[fixed]\nmethod = 'nope'", ["method", "nope"]),
     ("[fixed]\nmethod = 'mazeika'\nstyle_loss = 'gram'", ["style_loss", "mazeika"]),
     ("[fixed]\nsteps = 3\n[grid]\nsteps = [1]", ["steps", "both"]),
+    ("[sweep]\nup = 'w'", ["[sweep] up must be"]),
+    ("[sweep]\nup = [0, 0, 0]", ["[sweep] up must be"]),
 ])
 def test_bad_config_names_the_key_and_writes_nothing(tmp_path, text, words):
     p = tmp_path / "bad.toml"
@@ -250,6 +252,25 @@ def test_cli_bad_config_exits_2(tmp_path, capsys):
     p.write_text("[fixed]\nstlye_loss = 'gram'\n")
     assert main(["sweep", str(p), "--out", str(tmp_path / "out")]) == 2
     assert "stlye_loss" in capsys.readouterr().err and not (tmp_path / "out").exists()
+
+
+def test_up_reaches_the_run_renders(tmp_path, monkeypatch, capsys):
+    """--up (or [sweep] up) is the up of each run's render; a named pair's default is the library's (+z)."""
+    import importlib
+
+    R = importlib.import_module("pointstyle.render")  # pointstyle.render is the function
+    seen = []
+    real = R.render_views
+    monkeypatch.setattr(R, "render_views", lambda cloud, *a, **kw: seen.append(kw.get("up")) or real(cloud, *a, **kw))
+    p = tmp_path / "one.toml"
+    p.write_text("[sweep]\nscore = false\nrender_size = 24\n[fixed]\npair = 'blob-stripes'\npoints = 200\n"
+                 "steps = 1\nnetwork = 'local'\n")
+    assert main(["sweep", str(p), "--out", str(tmp_path / "a"), "--workers", "1", "--quiet", "--up", "-y"]) == 0
+    assert sweep.run_sweep(p, tmp_path / "b", workers=1, log=None)["ran"] == 1
+    assert seen == ["-y", None]
+    assert sweep.load_config({"sweep": {"up": [0, 2, 0]}}).up == [0.0, 2.0, 0.0]
+    assert main(["sweep", str(p), "--out", str(tmp_path / "c"), "--up", "0,0,0"]) == 2
+    assert "--up must be" in capsys.readouterr().err and not (tmp_path / "c").exists()
 
 
 def test_plan_union_powers_labels_and_only():
