@@ -76,6 +76,7 @@ def parse_up(up: UpLike, what: str = "up") -> np.ndarray:
     if up is None:
         return np.array([0.0, 0.0, 1.0])
     want = f"{what} must be x, y or z (optionally signed: +y, -z) or a nonzero 3-vector X,Y,Z"
+    given = up
     if isinstance(up, str):
         key = up.strip().lower()
         if "," in key:
@@ -94,10 +95,10 @@ def parse_up(up: UpLike, what: str = "up") -> np.ndarray:
     except (TypeError, ValueError):
         vec = None
     if vec is None or vec.shape != (3,) or not np.isfinite(vec).all():
-        raise ConfigError(f"{want}; got {up!r}")
+        raise ConfigError(f"{want}; got {given!r}")
     norm = float(np.linalg.norm(vec))
     if norm < 1e-12:
-        raise ConfigError(f"{want}; got the zero vector {up!r}")
+        raise ConfigError(f"{want}; got the zero vector {given!r}")
     return vec / norm
 
 
