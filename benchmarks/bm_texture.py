@@ -32,6 +32,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import RESULTS, machine, write_json  # noqa: E402
 
+UP = {"airplane.ply": "z", "ant.ply": "y"}  # the ant stands on +y (benchmarks/results/views_up.png)
 CASES = {"airplane-bricks": ("airplane.ply", "bricks"), "airplane-coffee": ("airplane.ply", "coffee"),
          "ant-bricks": ("ant.ply", "bricks"), "ant-coffee": ("ant.ply", "coffee")}
 
@@ -139,14 +140,9 @@ def run_case(name: str, steps: int, n_eval: int, out: Path) -> dict:
                  "texel_over_diagonal": texel / diag, "band_fraction": float(band.mean()),
                  "seam_ratio_texture": seam_ratio(clouds["texture"], band),
                  "seam_ratio_vertex": seam_ratio(clouds["vertex"], band)}
-    # the close view: round the longest seam edge on the side the first view looks at
-    from pointstyle.render import DEFAULT_VIEWS, _camera
-
-    toward = _camera(*DEFAULT_VIEWS[0])[2]
+    # the close view: round the longest seam edge, seen along the surface's mean normal there
     mid = seams.mean(1)
-    front = (mid - x_ev.mean(0)) @ toward > np.median((x_ev - x_ev.mean(0)) @ toward)
-    length = np.linalg.norm(seams[:, 1] - seams[:, 0], axis=1)
-    centre = mid[np.argmax(np.where(front, length, -1.0))]
+    centre = mid[np.argmax(np.linalg.norm(seams[:, 1] - seams[:, 0], axis=1))]
     dense = tex_mesh.sample(400_000, seed=2)
     xd = dense.cloud.xyz.double().numpy()
     near = np.linalg.norm(xd - centre, axis=1) < 0.08 * diag
@@ -155,11 +151,15 @@ def run_case(name: str, steps: int, n_eval: int, out: Path) -> dict:
     on_seam = _near_segments(xd[near], seams, 0.4 * texel)
     drawn[torch.from_numpy(on_seam)] = torch.tensor([1.0, 0.0, 1.0], dtype=drawn.dtype)
     crop_seam = PointCloud(crop.xyz, crop.normals, drawn)
+    n = crop.normals.double().numpy().mean(0)
+    az, el = np.degrees(np.arctan2(n[1], n[0])), np.degrees(np.arcsin(np.clip(n[2] / np.linalg.norm(n), -1, 1)))
+    close = [(az, float(np.clip(el, -80, 80))), (az + 35.0, float(np.clip(el, -80, 80)))]  # (z up)
     r_v, r_t = runs["vertex"], runs["texture"]
     img = sheet([("content", ev.cloud), ("style", style),
                  (f"vertex colours ({r_v['wall_seconds']:.0f} s)", clouds["vertex"]),
                  (f"texture {ww} x {hh} ({r_t['wall_seconds']:.0f} s)", clouds["texture"]),
-                 ("close view at a seam", crop), ("seam drawn (magenta)", crop_seam)], size=260,
+                 ("close view at a seam", crop, "z", close), ("seam drawn (magenta)", crop_seam, "z", close)],
+                up=UP[mesh_file], size=260,
                 caption=f"{mesh_file} (pyvista, {len(content.vertices)} vertices) + {style_name}: "
                         f"{r_v['samples']} vertex-mode samples / {r_t['samples']} texel samples, {steps} steps; "
                         f"seam ratio {seam_info['seam_ratio_texture']:.2f}")
