@@ -9,6 +9,7 @@ From masked, calibrated photos (IDR's layout or a COLMAP model):
 
 >>> rec = pointstyle.reconstruct("scan105/")          # a coloured cloud and mesh
 >>> pointstyle.photos("scan105/", "style.jpg", "out/")  # reconstructed, stylised, shown from every photo
+>>> pointstyle.view("bunny_styled.ply", "style.png")   # in 3-D in the browser (html="x.html": one file)
 """
 
 from ._version import __version__
@@ -27,7 +28,8 @@ from .photos import photos  # noqa: E402
 from .reconstruct import ReconstructConfig, Reconstruction, reconstruct  # noqa: E402
 from .render import render, sheet  # noqa: E402
 from .stylize import evaluate_result, stylize  # noqa: E402
+from .apps.view import view  # noqa: E402
 
 __all__ = ["PointCloud", "load", "save", "stylize", "evaluate_result", "StyleConfig", "StyleResult", "render",
            "sheet", "read_capture", "Capture", "reconstruct", "ReconstructConfig", "Reconstruction", "photos", "errors",
-           "PointstyleError", "__version__"]
+           "PointstyleError", "view", "__version__"]

@@ -120,3 +120,30 @@ def test_installed_wheel_imports_its_subpackages(wheel, tmp_path):
     for f in files[:3]:
         assert Path(f).resolve().is_relative_to(target.resolve()), f"imported {f}, not from the wheel"
     assert "local" in files[3]
+
+
+def test_viewer_assets_shipped(names):
+    """``pointstyle view`` inlines these into every page: three.js (vendored, with its licence) and the page's own."""
+    for f in ("page.html", "view.js", "three/three.module.min.js", "three/OrbitControls.js", "three/LICENSE",
+              "three/README.md"):
+        assert f"pointstyle/apps/viewer/{f}" in names, f"pointstyle/apps/viewer/{f} missing from the wheel"
+
+
+def test_installed_wheel_writes_a_viewer_page(wheel, tmp_path):
+    """The page is made from the installed package's files, not the source tree's."""
+    target = tmp_path / "site"
+    proc = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "--no-compile", "--quiet",
+                           "--target", str(target), str(wheel)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    code = (
+        "import sys; sys.path.insert(0, sys.argv[1]);"
+        "import numpy as np; from pointstyle.apps import view;"
+        "xyz = np.random.default_rng(0).normal(size=(200, 3));"
+        "print(view.__file__); print(len(view.page(xyz).html))"
+    )
+    run = subprocess.run([sys.executable, "-c", code, str(target)], capture_output=True, text=True, timeout=300,
+                         cwd=tmp_path)
+    assert run.returncode == 0, run.stderr[-3000:]
+    where, size = run.stdout.split()
+    assert Path(where).resolve().is_relative_to(target.resolve())
+    assert int(size) > (ROOT / "pointstyle/apps/viewer/three/three.module.min.js").stat().st_size

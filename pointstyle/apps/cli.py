@@ -10,6 +10,7 @@
     pointstyle sweep CONFIG.toml --out DIR [--workers N] [--ray ADDRESS|local] [--only K=V] [--limit N]
     pointstyle networks train NAME [--minutes M] [--seed S] [--out DIR] [--force]
     pointstyle networks eval NAME [--random-weights] [--samples N] [--weights-dir DIR]
+    pointstyle view RESULT [--style STYLE] [--html OUT.html] [--port N] [--no-browser]   (pointstyle.apps.view)
 
 Every output is checked before any work starts: not a folder, a supported
 extension (``--output`` .ply / .pcd for a cloud; for a mesh content .ply / .obj /
@@ -620,6 +621,8 @@ def build_parser() -> argparse.ArgumentParser:
     ne.add_argument("--force", action="store_true", help="overwrite --json")
     ne.add_argument("--quiet", action="store_true", help="no progress bar")
     ne.set_defaults(func=_cmd_networks_eval)
+    from .view import add_parser as _add_view  # pointstyle view: its options and command live in view.py
+    _add_view(sub)
     return parser
 
 
