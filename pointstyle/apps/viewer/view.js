@@ -70,24 +70,33 @@ geometry.computeBoundingSphere();
 const radius = Math.max(geometry.boundingSphere.radius, 1e-9);
 
 let pointsMaterial = null;
+const splat = { radius: { value: 0 }, projZ: { value: new THREE.Vector2() } };  // the splats' shader uniforms
 let shaded = null, unlit = null, mesh = null;
 const headlight = new THREE.DirectionalLight(0xffffff, Math.PI * 0.35);
 let pending = 0;  // textures still decoding
 
 if (D.kind === 'points') {
-  // a round splat the size of the cloud's spacing (world units: it shrinks and grows with the zoom)
-  const c = document.createElement('canvas');
-  c.width = c.height = 64;
-  const g = c.getContext('2d');
-  g.fillStyle = '#fff';
-  g.beginPath();
-  g.arc(32, 32, 31, 0, 2 * Math.PI);
-  g.fill();
-  const disc = new THREE.CanvasTexture(c);  // as an alpha map: the colour stays the point's own
-  pointsMaterial = new THREE.PointsMaterial({
-    vertexColors: !!D.color, color: D.color ? 0xffffff : 0x808080, alphaMap: disc, alphaTest: 0.5,
-    sizeAttenuation: true,
-  });
+  // round splats the size of the cloud's spacing (world units: they shrink and grow with the zoom),
+  // each shaped as a sphere in depth (its centre nearer than its rim), so where splats overlap a
+  // pixel shows the point whose centre is nearest, as pointstyle.render does, not scales
+  pointsMaterial = new THREE.PointsMaterial({ vertexColors: !!D.color, color: D.color ? 0xffffff : 0x808080,
+                                              sizeAttenuation: true });
+  pointsMaterial.onBeforeCompile = (shader) => {
+    shader.uniforms.splatRadius = splat.radius;
+    shader.uniforms.projZ = splat.projZ;
+    shader.vertexShader = shader.vertexShader
+      .replace('void main() {', 'varying float vViewZ;\nvoid main() {')
+      .replace('#include <project_vertex>', '#include <project_vertex>\n\tvViewZ = mvPosition.z;');
+    shader.fragmentShader = shader.fragmentShader
+      .replace('void main() {', 'uniform float splatRadius;\nuniform vec2 projZ;\nvarying float vViewZ;\nvoid main() {')
+      .replace('#include <alphatest_fragment>', [
+        'vec2 splatXY = 2.0 * gl_PointCoord - 1.0;',
+        'float splatR2 = dot(splatXY, splatXY);',
+        'if (splatR2 > 1.0) discard;',
+        'float splatZ = vViewZ + splatRadius * sqrt(1.0 - splatR2);',
+        'gl_FragDepth = 0.5 * (projZ.x * splatZ + projZ.y) / (-splatZ) + 0.5;',
+      ].join('\n'));
+  };
   scene.add(new THREE.Points(geometry, pointsMaterial));
   $('size-tool').hidden = false;
 } else {
@@ -151,9 +160,12 @@ function home() {
 
 function pointSize() {
   if (!pointsMaterial) return;
-  const factor = Math.pow(2, Number($('size').value));
-  // gl_PointSize = size * (height / 2) / depth: a disc of D.spacing * 2.5 world units across
-  pointsMaterial.size = D.spacing * 2.5 * factor / Math.tan(THREE.MathUtils.degToRad(FOV / 2));
+  const diameter = D.spacing * 2.5 * Math.pow(2, Number($('size').value));  // world units
+  // gl_PointSize = size * (height / 2) / depth: a splat of that diameter on the screen
+  pointsMaterial.size = diameter / Math.tan(THREE.MathUtils.degToRad(FOV / 2));
+  splat.radius.value = diameter / 2;
+  const e = camera.projectionMatrix.elements;  // view-space z to clip z and w
+  splat.projZ.value.set(e[10], e[14]);
 }
 
 function render() {
