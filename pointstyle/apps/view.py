@@ -24,9 +24,10 @@ be sent to someone as one file.
 
 What the page shows:
 
-- **A cloud** as round splats ``2.5 x`` its point spacing across
+- **A cloud** as round splats ``3 x`` its point spacing across
   (:func:`pointstyle.ops.geometry.point_spacing`; a slider scales them), so a
-  surface reads closed. A cloud of more than ``max_points`` points
+  surface reads closed; each is a sphere in depth, so where splats overlap a
+  pixel shows the nearest point's colour (as :func:`pointstyle.render.render`). A cloud of more than ``max_points`` points
   (:data:`MAX_POINTS`, 300 000; ``--max-points``) is shown as a seeded random
   subsample of that many: the page and stdout say so ("300,000 of 1,000,000
   points shown").

@@ -160,7 +160,7 @@ function home() {
 
 function pointSize() {
   if (!pointsMaterial) return;
-  const diameter = D.spacing * 2.5 * Math.pow(2, Number($('size').value));  // world units
+  const diameter = D.spacing * 3.0 * Math.pow(2, Number($('size').value));  // world units
   // gl_PointSize = size * (height / 2) / depth: a splat of that diameter on the screen
   pointsMaterial.size = diameter / Math.tan(THREE.MathUtils.degToRad(FOV / 2));
   splat.radius.value = diameter / 2;
