@@ -156,15 +156,16 @@ def style_png(tmp_path) -> Path:
     return p
 
 
-@pytest.fixture()
-def textured_glb(tmp_path) -> Path:
+@pytest.fixture(params=["glb", "obj"])
+def textured_file(request, tmp_path) -> Path:
+    """The textured sphere as a GLB (the texture embedded) or an OBJ (its MTL and PNG beside it)."""
     import trimesh
 
     v, f, uv = sphere_grid()
     tex = two_colour_texture()
     tm = trimesh.Trimesh(v, f, visual=trimesh.visual.TextureVisuals(uv=uv, image=tex), process=False)
-    p = tmp_path / "textured.glb"
-    tm.export(p)
+    p = tmp_path / f"textured.{request.param}"
+    pointstyle.save(tm, p)
     return p
 
 
@@ -199,10 +200,11 @@ def test_a_mesh_file_shows_its_vertex_colours(chromium, tmp_path, style_png):
     check_view(img)
 
 
-def test_a_textured_glb_shows_its_texture(chromium, tmp_path, textured_glb, style_png, capsys):
-    """The two colours come only from the GLB's embedded texture: a texture that fails to load or a
-    UV map read wrong shows white or one colour, and fails here."""
-    assert main(["view", str(textured_glb), "--style", str(style_png), "--html", str(tmp_path / "tex.html")]) == 0
+def test_a_textured_mesh_shows_its_texture(chromium, tmp_path, textured_file, style_png, capsys):
+    """The two colours come only from the mesh's texture (embedded in the GLB; the OBJ's PNG, inlined
+    in the page): a texture that fails to load or a UV map read wrong shows white or one colour, and
+    fails here."""
+    assert main(["view", str(textured_file), "--style", str(style_png), "--html", str(tmp_path / "tex.html")]) == 0
     assert "wrote" in capsys.readouterr().out
     data = page_data((tmp_path / "tex.html").read_text())
     assert data["color"] is None and data["texture"].startswith("data:image/png;base64,")
