@@ -273,8 +273,23 @@ def _describe(data: dict[str, Any], label: str) -> str:
     return f"{label}: cloud, {c['points']:,} points"
 
 
+def _home(cloud: Any, up: Any, name: str) -> dict[str, Any]:
+    """The first view: ``towards`` (unit, from the centre to the camera) and ``up``, in the page's frame."""
+    import numpy as np
+
+    from ..grid import is_flat
+    from ..render import auto_views, parse_up, up_frame
+
+    u = parse_up(up, "up")
+    if is_flat(cloud):
+        return {"towards": [0.0, 0.0, 1.0], "up": [0.0, 1.0, 0.0]}
+    az, el = (np.radians(a) for a in auto_views(cloud, u)[0])
+    local = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+    return {"towards": [float(x) for x in up_frame(u) @ local], "up": [float(x) for x in u]}
+
+
 def page(result: Any, style: Any = None, *, max_points: int = MAX_POINTS, title: Optional[str] = None,
-         names: tuple[str, str] = ("result", "style")) -> Page:
+         names: tuple[str, str] = ("result", "style"), up: Any = None) -> Page:
     """Build the self-contained viewer page of ``result`` (beside ``style``).
 
     Args:
@@ -286,6 +301,10 @@ def page(result: Any, style: Any = None, *, max_points: int = MAX_POINTS, title:
         max_points: the most points the page holds (see the module docstring).
         title: the page's heading (default: what it shows).
         names: how errors name ``result`` and ``style`` (the CLI: ``RESULT``, ``--style``).
+        up: which way is up in the first view (:func:`pointstyle.render.parse_up`); ``None``: the
+            convention of ``result``'s file (:func:`pointstyle.render.up_for_file`: +y for glTF and
+            OBJ), else +z. The first view is :func:`pointstyle.render.auto_views`' first, as in
+            the library's renders.
 
     Returns:
         A :class:`Page`; ``notes`` says what was reduced.
@@ -298,6 +317,7 @@ def page(result: Any, style: Any = None, *, max_points: int = MAX_POINTS, title:
     import re
 
     from .._version import __version__
+    from ..render import up_for_file
 
     max_points = _check_max_points(max_points)
     notes: list[str] = []
@@ -306,7 +326,10 @@ def page(result: Any, style: Any = None, *, max_points: int = MAX_POINTS, title:
         _mesh_data(mesh, max_points, label, notes)
     style_data = None if style is None else _style_data(style, names[1])
     heading = title or _describe(data, label)
-    data.update({"title": heading, "info": list(notes), "style": style_data})
+    data.update({"title": heading, "info": list(notes), "style": style_data,
+                 "home": _home(cloud if cloud is not None else mesh.sample(20_000, seed=0).cloud,
+                               up if up is not None else (up_for_file(result) if isinstance(result, (str, os.PathLike))
+                                                          else None), names[0])})
     data.pop("counts")
     importmap = {"imports": {
         "three": _data_url(_asset("three", "three.module.min.js"), "text/javascript"),
@@ -322,7 +345,7 @@ def page(result: Any, style: Any = None, *, max_points: int = MAX_POINTS, title:
 
 
 def write_html(result: Any, path: PathLike, style: Any = None, *, force: bool = False,
-               max_points: int = MAX_POINTS, title: Optional[str] = None) -> Path:
+               max_points: int = MAX_POINTS, title: Optional[str] = None, up: Any = None) -> Path:
     """Write the viewer page of ``result`` (see :func:`page`) to ``path`` (.html / .htm), atomically.
 
     The page is one file: it opens from ``file://`` in a browser with WebGL, with no server and
@@ -336,7 +359,7 @@ def write_html(result: Any, path: PathLike, style: Any = None, *, force: bool = 
     from ..ops.files import check_output, write_text
 
     check_output(path, force=force, exts=HTML_EXTS, what="path")
-    pg = page(result, style, max_points=max_points, title=title)
+    pg = page(result, style, max_points=max_points, title=title, up=up)
     return write_text(pg.html, path, force=force, what="path")
 
 
@@ -487,7 +510,7 @@ def view(result: Any, style: Any = None, *, html: Optional[PathLike] = None, for
     if html is not None:
         from ..errors import UnknownSettingError
 
-        extra = sorted(set(serve_options) - {"max_points", "title"})
+        extra = sorted(set(serve_options) - {"max_points", "title", "up"})
         if extra:
             raise UnknownSettingError(f"view(html=...) writes a file: {', '.join(extra)} are for serving")
         return write_html(result, html, style, force=force, **serve_options)
@@ -498,8 +521,10 @@ def view(result: Any, style: Any = None, *, html: Optional[PathLike] = None, for
 def _cmd_view(args: argparse.Namespace) -> int:
     from ..errors import ConfigError
     from ..ops.files import check_output, write_text
+    from ..render import parse_up
 
     html = Path(args.html) if args.html else None
+    up = None if args.up is None else parse_up(args.up, "--up")  # checked before anything is read
     _check_max_points(args.max_points, "--max-points")
     if html is not None:
         if args.port is not None:
@@ -507,7 +532,8 @@ def _cmd_view(args: argparse.Namespace) -> int:
         check_output(html, force=args.force, exts=HTML_EXTS, what="--html")
     elif args.port is not None:
         _check_port(args.port)
-    pg = page(args.result, args.style, max_points=args.max_points, names=("RESULT", "--style"))
+    pg = page(args.result, args.style, max_points=args.max_points, names=("RESULT", "--style"),
+              up=up)
     for note in pg.notes:
         print(note)
     if html is not None:
@@ -526,6 +552,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     v.add_argument("result", help="a cloud (ply, pcd, xyz, pts) or a mesh (glb, gltf, obj, off, stl, ply with faces; "
                                   "vertex colours or a texture)")
     v.add_argument("--style", default=None, help="the style image (or cloud / mesh, shown rendered) beside it")
+    v.add_argument("--up", default=None, help="which way is up in the first view: x, -y, +z ... or X,Y,Z (default: "
+                                              "+y for .glb / .gltf / .obj, else +z)")
     v.add_argument("--html", default=None, metavar="OUT.html",
                    help="write the page to this file instead of serving it: one self-contained file (three.js, the "
                         "data and the style inlined) that opens from file:// with no server")

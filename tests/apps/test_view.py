@@ -212,6 +212,37 @@ def test_a_textured_mesh_shows_its_texture(chromium, tmp_path, textured_file, st
     check_view(img)
 
 
+def test_a_y_up_glb_stands_up_in_the_first_view_and_up_overrides_it(chromium, tmp_path):
+    """A cone along +y (the glTF convention), its tip half RED, its base half BLUE: by default (the
+    file's +y) the red stands above the blue; with ``--up z`` it lies on its side."""
+    import trimesh
+
+    tm = trimesh.creation.cone(radius=0.5, height=2.0, sections=48)
+    tm.apply_transform(trimesh.transformations.rotation_matrix(-np.pi / 2, [1, 0, 0]))  # +z -> +y
+    y = np.asarray(tm.vertices)[:, 1]
+    tm = tm.subdivide().subdivide()
+    top = np.asarray(tm.vertices)[:, 1] > (y.min() + y.max()) / 2
+    rgb = np.where(top[:, None], RED, BLUE)
+    tm.visual.vertex_colors = np.concatenate([rgb, np.full((len(rgb), 1), 255)], 1).astype(np.uint8)
+    p = tmp_path / "cone.glb"
+    pointstyle.save(tm, p)
+
+    def offset(extra: list[str], name: str) -> tuple[float, float]:
+        """(down, across): where the blue half lies from the red, in view sizes."""
+        out = tmp_path / f"{name}.html"
+        assert main(["view", str(p), "--html", str(out), *extra]) == 0
+        img = screenshot(chromium, out.resolve().as_uri(), tmp_path / f"{name}.png")
+        canvas = img[40:img.shape[0] - 40]
+        red, blue = np.nonzero(near(canvas, RED, 40)), np.nonzero(near(canvas, BLUE, 40))
+        assert len(red[0]) > 500 and len(blue[0]) > 500, (len(red[0]), len(blue[0]))
+        return ((blue[0].mean() - red[0].mean()) / canvas.shape[0], abs(blue[1].mean() - red[1].mean()) / canvas.shape[1])
+
+    down, across = offset([], "default")
+    assert down > 0.15 and across < 0.05  # upright: the tip above the base
+    down, across = offset(["--up", "z"], "zup")
+    assert across > 0.2 and across > 2 * abs(down)  # on its side
+
+
 def test_a_texture_with_a_seam_and_wrapped_uvs(chromium, tmp_path):
     """A mesh whose corners of one vertex have different UVs (a seam: drawn face by face), some of
     them one whole turn off (u + 1: the same texel, as pointstyle reads UVs, mod 1)."""

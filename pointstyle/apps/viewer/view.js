@@ -128,13 +128,12 @@ controls.addEventListener('change', () => render());
 let moved = false;  // until the user moves the view, a resized window gets the first view again
 controls.addEventListener('start', () => { moved = true; });
 
-// the first view: as pointstyle's renders (z up, azimuth 30, elevation 20; an image-like flat
+// the first view: as pointstyle's renders (views chosen from the object about its up; an image-like flat
 // cloud from straight above), at the distance where every point is in the frame
 function home() {
-  const az = THREE.MathUtils.degToRad(30), el = THREE.MathUtils.degToRad(20);
-  const towards = D.flat ? new THREE.Vector3(0, 0, 1)
-    : new THREE.Vector3(Math.cos(el) * Math.cos(az), Math.cos(el) * Math.sin(az), Math.sin(el));
-  camera.up.set(...(D.flat ? [0, 1, 0] : [0, 0, 1]));
+  // D.home: the first of pointstyle.render.auto_views, about the result's up (Python chose both)
+  const towards = new THREE.Vector3(...D.home.towards).normalize();
+  camera.up.set(...D.home.up);
   const right = new THREE.Vector3().crossVectors(camera.up, towards).normalize();
   const up = new THREE.Vector3().crossVectors(towards, right);
   const tanV = Math.tan(THREE.MathUtils.degToRad(FOV / 2)) * 0.9;  // a margin of 5 % each side
