@@ -13,8 +13,10 @@ or the texture): ``pointstyle.metrics.evaluate`` against the style laid at the
 run's ``style_scale`` (palette, pattern, texture, structure; lower is nearer
 the style). Seams: the atlas's seam edges (where a vertex has two UVs) are
 found, their length said, and the neighbour colour difference within a band of
-one texel around them against elsewhere (``metrics.seam_ratio``; about 1: no
-visible seam). Sheets (content, style, vertex colours, texture, a close view
+one texel around them against elsewhere (``metrics.seam_ratio``), on the baked
+texture read back and, as the control, on the texel samples the optimiser
+coloured (no bake, so no seam: the band's own colour change, e.g. at a crease);
+a texture ratio at the control's: the bake adds no seam. Sheets (content, style, vertex colours, texture, a close view
 of a seam, the same with the seam drawn) go to
 ``benchmarks/results/texture_<case>.png``; numbers to ``texture.json`` / ``.md``.
 """
@@ -140,6 +142,11 @@ def run_case(name: str, steps: int, n_eval: int, out: Path) -> dict:
                  "texel_over_diagonal": texel / diag, "band_fraction": float(band.mean()),
                  "seam_ratio_texture": seam_ratio(clouds["texture"], band),
                  "seam_ratio_vertex": seam_ratio(clouds["vertex"], band)}
+    # the control: the same band on the texel samples themselves (the colours the optimiser gave,
+    # before any bake: no seam there by construction); the bake adds a seam where the texture's ratio
+    # exceeds this one
+    samples = runs["texture"]["stylize_result"].cloud
+    seam_info["seam_ratio_samples"] = seam_ratio(samples, _near_segments(samples.xyz.double().numpy(), seams, texel))
     # the close view: round the longest seam edge, seen along the surface's mean normal there
     mid = seams.mean(1)
     centre = mid[np.argmax(np.linalg.norm(seams[:, 1] - seams[:, 0], axis=1))]
@@ -162,7 +169,8 @@ def run_case(name: str, steps: int, n_eval: int, out: Path) -> dict:
                 up=UP[mesh_file], size=260,
                 caption=f"{mesh_file} (pyvista, {len(content.vertices)} vertices) + {style_name}: "
                         f"{r_v['samples']} vertex-mode samples / {r_t['samples']} texel samples, {steps} steps; "
-                        f"seam ratio {seam_info['seam_ratio_texture']:.2f}")
+                        f"seam ratio {seam_info['seam_ratio_texture']:.2f} (texel samples before the bake "
+                        f"{seam_info['seam_ratio_samples']:.2f})")
     save_png(img, RESULTS / f"texture_{name}.png", force=True)
     for mode in runs:
         runs[mode].pop("stylize_result")
@@ -176,17 +184,18 @@ def to_markdown(rec: dict) -> str:
              f"`{rec['command']}` — commit {rec['machine'].get('commit')}, {rec['machine'].get('cpus', '')} CPUs", "",
              "Scores on the same dense samples of each surface, colours read through what was saved (lower is "
              "nearer the style). Seam ratio: neighbour colour difference within one texel of the atlas's seams over "
-             "elsewhere (1: no seam).", "",
+             "elsewhere; control: the same on the texel samples before the bake (no seam by construction).", "",
              "| case | V | mode | samples | texture | s | palette | pattern | texture dist. | structure | "
-             "seam ratio |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "seam ratio (control) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, r in rec["results"].items():
         for mode, x in r["runs"].items():
             sc = x["scores"]
             tex = f"{x['texture'][1]} x {x['texture'][0]}, {x['charts']} charts" if x["texture"] else "-"
-            seam = r["seams"][f"seam_ratio_{mode}"]
+            seam = f"{r['seams'][f'seam_ratio_{mode}']:.2f}" + (f" ({r['seams']['seam_ratio_samples']:.2f})"
+                                                                 if mode == "texture" else "")
             lines.append(f"| {name} | {r['vertices']} | {mode} | {x['samples']} | {tex} | {x['wall_seconds']:.1f} | "
                          f"{sc['palette']:.2f} | {sc['pattern']:.4f} | {sc['texture']:.2f} | {sc['structure']:.3f} | "
-                         f"{seam:.2f} |")
+                         f"{seam} |")
     lines += ["", "Sheets: " + ", ".join(f"`benchmarks/results/texture_{n}.png`" for n in rec["results"]), ""]
     return "\n".join(lines)
 

@@ -92,7 +92,7 @@ def _write_json(data: dict, path: Path, force: bool = True, what: str = "output"
 
 
 UP_HELP = ("which way is up in the renders: x, y, z (optionally signed: -y) or X,Y,Z (default: +y for .glb / "
-           ".gltf / .obj, a COLMAP points3D file's capture cameras, else +z); not --direction")
+           ".gltf / .obj, a COLMAP points3D file's capture cameras, else +z)")
 
 
 def _render_up(given: Optional[str], path) -> object:
@@ -239,6 +239,12 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
     _check_distinct([("--output", output), ("--render", render_path)])
     up, style_up = _render_up(args.up, args.content), _render_up(args.up, args.style)
     cfg = _config_from_args(args)
+    if cfg.direction is None and up is not None:  # the style stands the way the content does (+y for glTF / OBJ)
+        from ..render import parse_up
+
+        u = parse_up(up)
+        if abs(u[2] - 1.0) > 1e-9:
+            cfg = cfg.replace(direction=tuple(float(x) for x in u))
     cfg.validate()
     if is_mesh_input(args.content):  # a mesh in gives a mesh out: stylize reads it, faces kept
         if args.points is not None:
@@ -506,7 +512,7 @@ def _add_style_options(p: argparse.ArgumentParser, steps_default: int) -> None:
                    help="weight of the palette term (default 16)")
     p.add_argument("--direction", default=None,
                    help="where the style's up points on the surface: x, y, z (optionally -x ...) or X,Y,Z "
-                        "(default: +z)")
+                        "(default: the content's up: --up, else +y for .glb / .gltf / .obj, else +z)")
     p.add_argument("--device", default=None, help="auto (CUDA when torch sees it, else CPU; the default), cpu, "
                                                  "cuda or cuda:N")
     p.add_argument("--threads", type=int, default=None,
@@ -547,7 +553,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "vertex colours) as .ply / .obj / .glb / .gltf / .off, or .pcd for its stylised samples "
                         "(a .json summary is written beside it)")
     t.add_argument("--render", default=None, help="also write a content / style / result sheet PNG")
-    t.add_argument("--up", default=None, metavar="AXIS", help=UP_HELP)
+    t.add_argument("--up", default=None, metavar="AXIS",
+                   help=UP_HELP + "; also where the style's up goes on the surface unless --direction says")
     t.add_argument("--points", type=int, default=None,
                    help="surface samples of a mesh content: at least this many and one per vertex (default 10000)")
     t.add_argument("--texture", action="store_true",

@@ -577,3 +577,15 @@ def test_transfer_texture_bad_size_or_format_refused_before_any_work(tmp_path, i
     rc = main(["transfer", str(box_obj), str(style), "-o", str(output), *flags, "--quiet"])
     err = capsys.readouterr().err
     assert rc == 2 and option in err and _files(out) == []
+
+
+@pytest.mark.parametrize("flags, want", [([], [0.0, 1.0, 0.0]), (["--up", "x"], [1.0, 0.0, 0.0]),
+                                         (["--direction", "z"], "z"), (["--up", "z"], None)])
+def test_transfer_of_a_y_up_obj_lays_the_style_upright_by_default(tmp_path, inputs, box_obj, flags, want):
+    """An OBJ is +y up by convention: the style's up (--direction) follows the content's up unless given."""
+    _, style = inputs
+    out = tmp_path / "out"
+    out.mkdir()
+    assert main(["transfer", str(box_obj), str(style), "-o", str(out / "r.glb"), "--steps", "1", "--points", "300",
+                 "--network", "local", "--quiet", *flags]) == 0
+    assert json.loads((out / "r.json").read_text())["config"]["direction"] == want
