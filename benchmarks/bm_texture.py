@@ -105,7 +105,8 @@ def run_case(name: str, steps: int, n_eval: int, out: Path) -> dict:
     runs, meshes = {}, {}
     for mode in ("vertex", "texture"):
         t = time.perf_counter()
-        r = ps.stylize(str(path), image, steps=steps, mesh_colours=mode, progress=False, seed=0)
+        r = ps.stylize(str(path), image, steps=steps, mesh_colours=mode, progress=False, seed=0,
+                       direction=UP[mesh_file])  # the style stands as the mesh does (the CLI's default)
         wall = time.perf_counter() - t
         glb = ps.save(r.mesh, out / f"texture_{name}_{mode}.glb", force=True)
         back = M.as_mesh(load_mesh(glb), "back")
