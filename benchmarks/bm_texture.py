@@ -182,7 +182,7 @@ def run_case(name: str, steps: int, n_eval: int, out: Path) -> dict:
 
 def to_markdown(rec: dict) -> str:
     lines = ["# Low-poly meshes: vertex colours against a texture", "",
-             f"`{rec['command']}` — commit {rec['machine'].get('commit')}, {rec['machine'].get('cpus', '')} CPUs", "",
+             f"`{rec['command']}` — commit {rec['machine'].get('commit')}, {rec['machine'].get('cores', '')} cores, torch threads {rec['machine'].get('torch_threads', '')}", "",
              "Scores on the same dense samples of each surface, colours read through what was saved (lower is "
              "nearer the style). Seam ratio: neighbour colour difference within one texel of the atlas's seams over "
              "elsewhere; control: the same on the texel samples before the bake (no seam by construction).", "",
