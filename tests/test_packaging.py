@@ -43,6 +43,16 @@ def wheel(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
+def installed(wheel, tmp_path_factory) -> Path:
+    """The wheel installed (no dependencies) into a folder of its own: what ``pip install`` puts in site-packages."""
+    target = tmp_path_factory.mktemp("installed") / "site"
+    proc = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "--no-compile", "--quiet",
+                           "--target", str(target), str(wheel)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return target
+
+
+@pytest.fixture(scope="module")
 def names(wheel) -> list[str]:
     with zipfile.ZipFile(wheel) as zf:
         return zf.namelist()
@@ -101,11 +111,8 @@ def test_metadata_and_entry_point(wheel, names):
     assert top == ["pointstyle"]
 
 
-def test_installed_wheel_imports_its_subpackages(wheel, tmp_path):
-    target = tmp_path / "site"
-    proc = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "--no-compile", "--quiet",
-                           "--target", str(target), str(wheel)], capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr[-3000:]
+def test_installed_wheel_imports_its_subpackages(installed, tmp_path):
+    target = installed
     code = (
         "import sys; sys.path.insert(0, sys.argv[1]);"
         "import pointstyle, pointstyle.networks as n, pointstyle.losses as l;"
@@ -129,12 +136,9 @@ def test_viewer_assets_shipped(names):
         assert f"pointstyle/apps/viewer/{f}" in names, f"pointstyle/apps/viewer/{f} missing from the wheel"
 
 
-def test_installed_wheel_writes_a_viewer_page(wheel, tmp_path):
+def test_installed_wheel_writes_a_viewer_page(installed, tmp_path):
     """The page is made from the installed package's files, not the source tree's."""
-    target = tmp_path / "site"
-    proc = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "--no-compile", "--quiet",
-                           "--target", str(target), str(wheel)], capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    target = installed
     code = (
         "import sys; sys.path.insert(0, sys.argv[1]);"
         "import numpy as np; from pointstyle.apps import view;"

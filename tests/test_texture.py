@@ -200,3 +200,34 @@ def test_degenerate_and_non_manifold_faces_still_bake():
                        mesh_colours="texture", texture_size=64)
     assert r.mesh.texture.shape[:2] == tuple(r.info["mesh"]["texture"])
     assert not (r.mesh.texture == 0).all(-1).any()  # no black texel anywhere: the gaps are bled
+
+
+def test_a_mesh_xatlas_refuses_is_a_named_input_error(monkeypatch):
+    import xatlas
+
+    class Refusing:
+        def add_mesh(self, *a, **k):
+            raise RuntimeError("AddMesh: index out of range")  # what the binding raises on a refused mesh
+
+    monkeypatch.setattr(xatlas, "Atlas", Refusing)
+    with pytest.raises(errors.InputError, match="content: xatlas cannot make a UV atlas of this mesh"):
+        T.atlas_for(_box(), 64)
+
+
+def test_an_obj_file_whose_uvs_tile_is_given_a_new_atlas_not_a_black_texture(tmp_path):
+    """An OBJ as shared assets come: ``vt`` in [0, 4] (a tiling texture), no material."""
+    b = trimesh.creation.box()
+    v = np.asarray(b.vertices)
+    uv = 2.0 + 2.0 * v[:, :2]  # in [1, 3]
+    lines = [f"v {x} {y} {z}" for x, y, z in v] + [f"vt {a} {c}" for a, c in uv]
+    lines += [f"f {i + 1}/{i + 1} {j + 1}/{j + 1} {k + 1}/{k + 1}" for i, j, k in b.faces]
+    p = tmp_path / "tiled.obj"
+    p.write_text("\n".join(lines) + "\n")
+    with pytest.warns(UserWarning, match="outside \\[0, 1\\]"):
+        r = ps.stylize(str(p), as_cloud(np.random.default_rng(0).random((500, 6)), "s"), method="reinhard",
+                       mesh_colours="texture", texture_size=64)
+    assert r.info["mesh"]["atlas"] == "xatlas"
+    back = M.as_mesh(r.mesh, "r")
+    assert back.corner_uv.min() >= 0 and back.corner_uv.max() <= 1
+    _, rgb = _read_back(back, 3000)
+    assert rgb.mean() > 0.05 and not (rgb == 0).all(1).any()  # the reinhard colours, never black
