@@ -28,7 +28,8 @@ sample of 25,000 points carrying the true normals.
 ``--open3d N``: open3d's own orientation, which the library called before, on a
 seeded N-point subset (it is far from linear on flat scans).
 
-Writes ``results/scan.json``. Run alone on a quiet machine.
+Writes ``results/scan.json`` (``--name``: another record, e.g. ``scan_10m`` for ``--points 10000000``).
+Run alone on a quiet machine.
 """
 
 from __future__ import annotations
@@ -160,6 +161,7 @@ def main() -> None:
                          "seeded N-point subset of the scan")
     ap.add_argument("--quality", default=None, metavar="STYLE",
                     help="also stylise with estimated and with true normals and score both on one sample")
+    ap.add_argument("--name", default="scan", help="the record: results/NAME.json (default scan)")
     ap.add_argument("--child", nargs=2, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     out = Path(args.out)
@@ -195,7 +197,7 @@ def main() -> None:
     if args.open3d:
         record["open3d_before"] = open3d_orientation(scan, normals, args.open3d)
         print(record["open3d_before"])
-    write_json("scan.json", record)
+    write_json(f"{args.name}.json", record)
 
 
 if __name__ == "__main__":

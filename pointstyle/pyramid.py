@@ -46,6 +46,10 @@ DENSER = 1.25
 MIN_STAGE_POINTS = 1000
 #: fewer steps than this run in one stage (a pyramid needs a budget to share)
 MIN_PYRAMID_STEPS = 10
+#: a cloud of more points is thinned at random to this many before :func:`subsample_to` grids it (for a
+#: target well below it): six voxel passes over a 10M-point scan took 25 s; over the thinning, the
+#: voxels still hold several points each, and the point nearest each centroid is as good a pick
+THIN_POINTS = 2_000_000
 #: the working sample holds this many times ``N (h / d)^2`` points, so its spacing is just under ``d``
 #: (a sample a little sparser than a pixel would have the image box-reduced by a few per cent)
 _MARGIN = 1.0
@@ -99,6 +103,10 @@ def subsample_to(xyz: np.ndarray, target: int, spacing: Optional[float] = None) 
     if target >= n:
         return np.arange(n)
     x = np.asarray(xyz, dtype=np.float64)
+    if n > THIN_POINTS and target < THIN_POINTS // 4:  # voxels over a seeded random thinning (see THIN_POINTS)
+        keep = np.sort(np.random.default_rng(0).choice(n, THIN_POINTS, replace=False))
+        sp = None if spacing is None else spacing * math.sqrt(n / THIN_POINTS)
+        return keep[subsample_to(x[keep], target, sp)]
     # a surface's voxel count goes as 1 / size^2: start from that and correct
     area = (point_spacing(x) if spacing is None else spacing) ** 2 * n
     size = math.sqrt(area / max(target, 1))

@@ -171,3 +171,15 @@ def test_cli_run_options(tmp_path, capsys):
     bad = tmp_path / "bad.ply"
     assert main(["transfer", str(content), str(style), "-o", str(bad), "--pyramid", "4,x,1"]) == 2
     assert "--pyramid" in capsys.readouterr().err and not bad.exists()
+
+
+def test_subsample_of_a_large_cloud_grids_a_random_thinning(monkeypatch):
+    """Above THIN_POINTS, subsample_to grids a seeded random thinning: the count is still the target's (5 %)
+    and the picks still cover the surface evenly (every point near one)."""
+    x = sphere_points(120_000, seed=4)
+    monkeypatch.setattr(pyramid, "THIN_POINTS", 30_000)
+    sel = pyramid.subsample_to(x, 2_000)
+    assert abs(len(sel) - 2_000) <= 100 and np.array_equal(np.unique(sel), sel)
+    d, _ = geometry.knn(x, x[sel], 1)
+    assert d.max() < 3.0 * geometry.point_spacing(x[sel])
+    assert np.array_equal(pyramid.subsample_to(x, 2_000), sel)  # seeded

@@ -35,6 +35,10 @@ __all__ = [
 #: above this many points, :func:`estimate_normals` orients a seeded random subset of this size and carries
 #: its signs to every point (open3d's tangent-plane orientation costs 91 s at 1M points, issue 23)
 ORIENT_POINTS = 100_000
+#: above this many points, :func:`estimate_normals` fits its planes on a seeded random subset of this size
+#: and each point takes its nearest subset point's normal (open3d's plane fit took 150 s at 10M points, 8 s
+#: at 1M: the cost grows faster than the count; benchmarks/bm_scan.py)
+PCA_POINTS = 2_000_000
 
 
 def estimate_normals(xyz: np.ndarray, k: int = 16) -> np.ndarray:
@@ -42,7 +46,12 @@ def estimate_normals(xyz: np.ndarray, k: int = 16) -> np.ndarray:
     and oriented consistently over the surface (tangent-plane propagation), then
     flipped as a whole so that most point away from the centroid.
 
-    The plane fit runs on every point. The orientation (a minimum spanning tree
+    The plane fit runs on every point up to :data:`PCA_POINTS`; above that, on a
+    seeded random subset of that size (the scan's own density kept), each other
+    point taking the normal of its nearest subset point: its plane is then fitted
+    over a neighbourhood about ``sqrt(N / PCA_POINTS)`` times wider, the same on
+    a smooth surface; within about a subset spacing of a sharp crease a point can
+    take the other face's normal. The orientation (a minimum spanning tree
     over the kNN graph, the costly part) runs on at most :data:`ORIENT_POINTS`
     points, a seeded random subset, so it follows the scan's own density; every
     other point takes the sign that agrees with its nearest oriented point. This
@@ -66,17 +75,20 @@ def estimate_normals(xyz: np.ndarray, k: int = 16) -> np.ndarray:
     if n < 3:
         raise InputError(f"cannot estimate normals from {n} point(s): at least 3 are needed (or pass normals)")
     xyz = xyz - xyz.mean(0)  # PCA far from the origin loses precision (normals wrong at an offset of 1e9)
+    if n > PCA_POINTS:  # the planes of a subset, carried to every point (see above)
+        sub = np.sort(np.random.default_rng(1).choice(n, PCA_POINTS, replace=False))
+        normals_sub = estimate_normals(xyz[sub], k)
+        _, near = cKDTree(xyz[sub]).query(xyz, k=1, workers=-1)
+        return normals_sub[near]
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(xyz))
     kk = int(min(k, n))
     pcd.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(knn=kk))
     normals = np.asarray(pcd.normals).copy()
     if n > kk:
         if n > ORIENT_POINTS:
-            from scipy.spatial import cKDTree
-
             sub = np.sort(np.random.default_rng(0).choice(n, ORIENT_POINTS, replace=False))
             oriented = _orient_tangent_plane(xyz[sub], normals[sub], kk)
-            _, near = cKDTree(xyz[sub]).query(xyz, k=1)
+            _, near = cKDTree(xyz[sub]).query(xyz, k=1, workers=-1)
             flip = np.einsum("nd,nd->n", normals, oriented[near]) < 0
             normals[flip] = -normals[flip]
             normals[sub] = oriented
@@ -198,6 +210,9 @@ def _joins(xyz: np.ndarray, normals: np.ndarray, label: np.ndarray, pieces: int,
 
 #: above this many points, :func:`point_spacing` reads the density around a seeded subset of this size
 _SPACING_QUERIES = 65_536
+#: above this many points the spacing is measured on a seeded random thinning to this many (and scaled):
+#: the k-d tree of every point of a 10M-point scan took 5 s a call
+_SPACING_POINTS = 2_000_000
 
 
 def point_spacing(xyz: np.ndarray | torch.Tensor, k: int = 16) -> float:
@@ -217,6 +232,9 @@ def point_spacing(xyz: np.ndarray | torch.Tensor, k: int = 16) -> float:
     x = xyz.detach().cpu().numpy() if isinstance(xyz, torch.Tensor) else np.asarray(xyz)
     if len(x) < 2:
         raise InputError(f"point spacing needs at least 2 points, got {len(x)}")
+    if len(x) > _SPACING_POINTS:  # a random thinning to m of n points spreads each point's area by n / m
+        thin = x[np.sort(np.random.default_rng(0).choice(len(x), _SPACING_POINTS, replace=False))]
+        return point_spacing(thin, k) * float(np.sqrt(_SPACING_POINTS / len(x)))
     kk = int(min(k, len(x) - 1))
     # the median density of a large cloud is well estimated around a seeded subset of its points
     q = x if len(x) <= _SPACING_QUERIES else x[np.random.default_rng(0).choice(len(x), _SPACING_QUERIES, replace=False)]
@@ -272,10 +290,27 @@ def surface_interpolate(src_xyz: np.ndarray, src_normals: np.ndarray, values: np
     """
     src = np.asarray(src_xyz, dtype=np.float64)
     vals = np.asarray(values, dtype=np.float64)
+    src_n = np.asarray(src_normals, dtype=np.float64)
+    tree = cKDTree(src)
     kk = int(min(k, len(src)))
-    d, i = cKDTree(src).query(np.asarray(dst_xyz, dtype=np.float64), k=kk, workers=-1)
+    n = len(dst_xyz)
+    out = np.empty((n, vals.shape[1]), dtype=np.float64)
+    for a in range(0, max(n, 1), _CARRY_CHUNK):  # in chunks: no (N, k, C) temporaries for a 10M-point cloud
+        b = min(n, a + _CARRY_CHUNK)
+        out[a:b] = _interpolate(tree, src_n, vals, np.asarray(dst_xyz[a:b], dtype=np.float64),
+                                np.asarray(dst_normals[a:b], dtype=np.float64), kk, min_cos)
+    return out
+
+
+#: destination points per chunk of :func:`surface_interpolate`
+_CARRY_CHUNK = 1_000_000
+
+
+def _interpolate(tree: Any, src_normals: np.ndarray, vals: np.ndarray, dst: np.ndarray, dst_normals: np.ndarray,
+                 kk: int, min_cos: float) -> np.ndarray:
+    d, i = tree.query(dst, k=kk, workers=-1)
     d, i = d.reshape(len(d), kk), i.reshape(len(i), kk)
-    cos = np.einsum("nkd,nd->nk", np.asarray(src_normals, dtype=np.float64)[i], np.asarray(dst_normals, np.float64))
+    cos = np.einsum("nkd,nd->nk", src_normals[i], dst_normals)
     ok = cos >= min_cos
     ok[~ok.any(1), 0] = True  # nothing agrees: the nearest
     scale = np.maximum(d[:, -1:], 1e-300)

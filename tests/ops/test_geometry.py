@@ -356,3 +356,36 @@ def test_orientation_of_a_flat_open_scan_is_one_side():
     n = G.estimate_normals(p)
     assert np.abs(n[:, 2]).min() > 0.99
     assert len(set(np.sign(n[:, 2]).tolist())) == 1
+
+
+# ---------------------------------------------------------------------------- large clouds (issue 23, item 2)
+def test_point_spacing_of_a_large_cloud_from_a_random_thinning(monkeypatch):
+    """Above _SPACING_POINTS the spacing is that of a seeded random thinning, scaled by sqrt(m / n)."""
+    rng = np.random.default_rng(3)
+    x = np.c_[rng.random((200_000, 2)), np.zeros(200_000)]
+    full = G.point_spacing(x)
+    assert full == pytest.approx(np.sqrt(1.0 / 200_000), rel=0.05)
+    monkeypatch.setattr(G, "_SPACING_POINTS", 20_000)
+    assert G.point_spacing(x) == pytest.approx(full, rel=0.03)
+
+
+def test_normals_of_a_large_cloud_from_the_planes_of_a_subset(monkeypatch):
+    """Above PCA_POINTS the planes are fitted on a seeded random subset and every point takes its nearest
+    subset point's normal: on a torus every normal still points out, within a few degrees of the truth."""
+    x, truth = _torus(40_000)
+    monkeypatch.setattr(G, "PCA_POINTS", 8_000)
+    est = G.estimate_normals(x)
+    cos = np.sum(est * truth, 1)
+    assert (cos > 0).mean() == 1.0  # none flipped
+    assert np.percentile(np.degrees(np.arccos(np.clip(cos, -1, 1))), 99) < 12
+    assert np.array_equal(G.estimate_normals(x), est)  # seeded
+
+
+def test_surface_interpolate_in_chunks_is_exact(monkeypatch):
+    rng = np.random.default_rng(0)
+    src, dst = rng.normal(size=(3000, 3)), rng.normal(size=(10_000, 3))
+    ns, nd = src / np.linalg.norm(src, axis=1, keepdims=True), dst / np.linalg.norm(dst, axis=1, keepdims=True)
+    vals = rng.random((3000, 3))
+    whole = G.surface_interpolate(src, ns, vals, dst, nd, k=4)
+    monkeypatch.setattr(G, "_CARRY_CHUNK", 777)
+    assert np.array_equal(G.surface_interpolate(src, ns, vals, dst, nd, k=4), whole)
