@@ -32,7 +32,8 @@ palette is the ideal's, exactly for ``blotchy`` and ``noise``), so a measure of
 ``palette-only``.
 
 Styles: :func:`stripes_image` (regular two-colour stripes), :func:`bricks_image`
-(courses of red-brown bricks with light mortar, offset every other course) and,
+(courses of red-brown bricks with light mortar, offset every other course),
+:func:`tiling_image` (hexagonal tiles in three flat colours with dark grout) and,
 for contrast, any photograph. Shapes: :func:`torus` and :func:`cylinder`, sampled
 uniformly by area with exact normals, already normalised (centred, unit
 bounding-box diagonal) as :func:`pointstyle.evaluate_result` normalises them.
@@ -49,7 +50,8 @@ import torch
 
 from ..cloud import PointCloud
 
-__all__ = ["Shape", "Style", "torus", "cylinder", "stripes_image", "bricks_image", "photo_style", "corpus",
+__all__ = ["Shape", "Style", "torus", "cylinder", "stripes_image", "bricks_image", "tiling_image", "photo_style",
+           "corpus",
            "RESULT_KINDS"]
 
 RESULT_KINDS = ("ideal", "blotchy", "blotchy-coarse", "noise", "palette-only", "rotated", "scaled")
@@ -166,6 +168,39 @@ def bricks_image(width: int = 360, height: int = 384, *, course: int = 16, brick
     img[in_mortar] = (0.86, 0.84, 0.78)
     return Style("bricks", np.round(img.clip(0, 1) * 255).astype(np.uint8), (brick, 2 * course),
                  float(2 * course), 4)
+
+
+def tiling_image(width: int = 336, height: int = 384, *, pitch: int = 28, grout: int = 3,
+                 colours=((0.93, 0.88, 0.74), (0.72, 0.33, 0.20), (0.25, 0.36, 0.52)),
+                 grout_colour=(0.12, 0.11, 0.10)) -> Style:
+    """Hexagonal tiles in three flat colours (no two neighbours alike) with dark grout lines.
+
+    The tiles are the cells of a triangular lattice with vectors ``(pitch, 0)`` and
+    ``(pitch / 2, rows)``, ``rows = round(pitch * sqrt(3) / 2)`` (whole pixels, so the
+    hexagons are regular to a pixel); tile ``i, j`` has colour ``(i + 2 j) mod 3``,
+    which repeats every ``3 pitch`` along x and ``2 rows`` along y. A pixel is grout
+    where it lies within ``grout / 2`` of the boundary between its two nearest
+    lattice points. ``width`` and ``height`` should be multiples of the repeat.
+    """
+    rows = int(round(pitch * math.sqrt(3) / 2))
+    yy, xx = np.mgrid[0:height, 0:width].astype(np.float64) + 0.5
+    j0 = np.floor(yy / rows)
+    i0 = np.floor((xx - j0 * pitch / 2) / pitch)
+    best = np.full(xx.shape + (2,), np.inf)  # the two nearest lattice points' distances
+    colour = np.zeros(xx.shape, dtype=np.int64)
+    for dj in (-1, 0, 1, 2):
+        for di in (-2, -1, 0, 1, 2):
+            i, j = i0 + di, j0 + dj
+            d = np.hypot(xx - (i * pitch + j * pitch / 2), yy - j * rows)
+            nearer = d < best[..., 0]
+            best[..., 1] = np.where(nearer, best[..., 0], np.minimum(best[..., 1], d))
+            best[..., 0] = np.where(nearer, d, best[..., 0])
+            colour = np.where(nearer, (i + 2 * j).astype(np.int64) % 3, colour)
+    # distance to the bisector of the two nearest points (at spacing about pitch): (d2^2 - d1^2) / (2 pitch)
+    to_edge = (best[..., 1] ** 2 - best[..., 0] ** 2) / (2.0 * pitch)
+    img = np.asarray(colours, dtype=np.float64)[colour]
+    img[to_edge < grout / 2] = grout_colour
+    return Style("tiling", np.round(img * 255).astype(np.uint8), (3 * pitch, 2 * rows), float(pitch), 4)
 
 
 def photo_style(name: str = "coffee", image: Optional[np.ndarray] = None, *, period: float = 24.0,

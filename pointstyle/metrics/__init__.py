@@ -29,7 +29,7 @@ here (``pointstyle.metrics.palette_distance``) as well as from its module.
 
 from __future__ import annotations
 
-from .colour import (evaluate, lab, local_statistics, neighbour_difference, palette_distance, pattern_distance,
+from .colour import (evaluate, lab, local_statistics, neighbour_difference, palette_distance, pattern_distance, specks,
                      texture_distance, variogram)
 from .content import content_preservation
 from .seams import cut_ratio, equirect_cut_sides, equirect_seam_bands, seam_ratio
@@ -37,6 +37,6 @@ from .structure import structure_distance
 from .views import view_losses
 
 __all__ = ["lab", "palette_distance", "variogram", "pattern_distance", "local_statistics",
-           "texture_distance", "structure_distance", "neighbour_difference", "seam_ratio", "cut_ratio",
+           "texture_distance", "structure_distance", "neighbour_difference", "specks", "seam_ratio", "cut_ratio",
            "equirect_cut_sides", "equirect_seam_bands",
            "content_preservation", "view_losses", "evaluate"]

@@ -40,7 +40,7 @@ from . import _checks as chk
 from ._checks import ArrayLike
 
 __all__ = ["lab", "palette_distance", "variogram", "pattern_distance", "local_statistics", "texture_distance",
-           "neighbour_difference", "evaluate"]
+           "neighbour_difference", "specks", "evaluate"]
 
 # Pairs held in memory at once by the variogram search (24 bytes each + 24 for the colour difference).
 _PAIR_BLOCK = 1_000_000
@@ -443,6 +443,73 @@ def neighbour_difference(xyz: ArrayLike, rgb: ArrayLike, *, k: int = 8) -> np.nd
     return np.linalg.norm(colour[nbr[:, 1:]] - colour[:, None, :], axis=2).mean(1)
 
 
+#: Lab distance (Delta E 1976) beyond which a colour is "far" in :func:`specks`: a difference anyone sees
+SPECK_THRESHOLD = 12.0
+_BLEND_STEPS = np.linspace(0.0, 1.0, 9)
+
+
+def _blends(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Lab colours of the RGB blends ``(1 - t) a + t b`` at 9 steps of ``t``: ``(..., 9, 3)``
+    (a box filter over an edge blends in RGB, so the segment is straight there, not in Lab)."""
+    t = _BLEND_STEPS.reshape((1,) * (a.ndim - 1) + (-1, 1))
+    return chk.lab_array((a[..., None, :] * (1 - t) + b[..., None, :] * t).reshape(-1, 3)).reshape(
+        a.shape[:-1] + (len(_BLEND_STEPS), 3))
+
+
+def specks(xyz: ArrayLike, rgb: ArrayLike, style_xyz: ArrayLike, style_rgb: ArrayLike, *, k: int = 8,
+           threshold: float = SPECK_THRESHOLD, max_style_pairs: int = 20_000, seed: int = 0) -> dict:
+    """How much of a result is off the style's palette, and how much of that is specks.
+
+    A colour is *on the style's palette* when it lies within ``threshold`` (Lab)
+    of a blend of two neighbouring style points' colours (each point and its 4
+    nearest; a seeded sample of at most ``max_style_pairs`` distinct pairs): the
+    style's own colours, and the blends that laying it out at a spacing makes
+    along its edges, but not a mixture of two colours the style never puts side
+    by side (pink-grey where the style has cream tiles next to dark grout). A
+    point is a *speck* when it is off the palette and also more than
+    ``threshold`` from every blend of two of its own ``k`` nearest neighbours'
+    colours: an isolated dot that neither the style nor its surroundings explain
+    (the magenta and cyan dots of a noisy result); a point on an edge between
+    two colours is explained by them.
+
+    Returns:
+        ``{"specks": fraction of points, "off_palette": fraction of points}``.
+    """
+    x = chk.points("xyz", xyz, min_points=2)
+    c = chk.colours("rgb", rgb)
+    if c.shape[0] != x.shape[0]:
+        raise InputError(f"rgb must have shape ({x.shape[0]}, 3) to match xyz, got {tuple(c.shape)}")
+    sx = chk.points("style_xyz", style_xyz, min_points=2)
+    sc = chk.colours("style_rgb", style_rgb)
+    if sc.shape[0] != sx.shape[0]:
+        raise InputError(f"style_rgb must have shape ({sx.shape[0]}, 3) to match style_xyz, got {tuple(sc.shape)}")
+    if not threshold > 0:
+        raise InputError(f"threshold must be positive, got {threshold}")
+    k = min(chk.count("k", k), len(x) - 1)
+    # the palette: blends of each style point with its 4 nearest, distinct pairs of 8-bit colours
+    _, snbr = cKDTree(sx).query(sx, k=min(5, len(sx)))
+    code = np.round(sc * 255).astype(np.int64) @ np.array([65536, 256, 1])
+    pair = np.sort(np.stack([np.repeat(code, snbr.shape[1] - 1), code[snbr[:, 1:]].ravel()], 1), axis=1)
+    pair = _subsample(np.unique(pair, axis=0), max_style_pairs, seed)
+    rgb_of = lambda v: np.stack([v // 65536, (v // 256) % 256, v % 256], -1) / 255.0  # noqa: E731
+    palette = _blends(rgb_of(pair[:, 0]), rgb_of(pair[:, 1])).reshape(-1, 3)
+    colour = chk.lab_array(c)
+    far = cKDTree(palette).query(colour, k=1)[0] > threshold
+    # specks among the off-palette points: far from every blend of two of their neighbours
+    idx = np.flatnonzero(far)
+    odd = np.zeros(len(x), dtype=bool)
+    if len(idx):
+        _, nbr = cKDTree(x).query(x[idx], k=k + 1)
+        nc = c[nbr[:, 1:]]  # (n, k, 3) neighbours' rgb
+        ia, ib = np.triu_indices(k)  # every pair, each neighbour with itself included
+        best = np.full(len(idx), np.inf)
+        for lo in range(0, len(ia), 8):  # a few pairs at a time: (n, pairs, 9, 3) stays small
+            b = _blends(nc[:, ia[lo:lo + 8]], nc[:, ib[lo:lo + 8]])
+            best = np.minimum(best, np.linalg.norm(b - colour[idx, None, None, :], axis=-1).min(axis=(1, 2)))
+        odd[idx] = best > threshold
+    return {"specks": float(np.mean(odd)), "off_palette": float(np.mean(far))}
+
+
 def evaluate(
     content: PointCloud,
     style: PointCloud,
@@ -493,6 +560,9 @@ def evaluate(
         - ``"structure_ratio"``: ``structure / structure_content`` (below 1:
           nearer the style's patches than the content was).
         - ``"structure_scales"``: ``structure`` per scale, a list.
+        - ``"specks"``, ``"off_palette"``: :func:`specks` of the result (fractions of points
+          off the style's palette and isolated, and off it at all); ``"specks_content"`` the
+          former for the content.
         - ``"variogram_result"``, ``"variogram_style"``: lists of ``gamma`` per lag.
         - ``"lags"``: the lags, as a list.
 
@@ -526,6 +596,8 @@ def evaluate(
     structure = float(np.mean(st_scales))
     structure_content = float(np.mean(patch_distance(patch_sets(content, unit=result_unit, name="content",
                                                                 **st_kw), p_style)))
+    sp = specks(result.xyz, result.rgb, style.xyz, style.rgb, seed=seed)
+    sp_content = specks(content.xyz, content.rgb, style.xyz, style.rgb, seed=seed)
     return {
         "palette": float(palette),
         "palette_content": float(palette_content),
@@ -539,6 +611,9 @@ def evaluate(
         "structure_content": structure_content,
         "structure_ratio": structure / structure_content if structure_content > 0 else float("nan"),
         "structure_scales": [float(v) for v in st_scales],
+        "specks": sp["specks"],
+        "off_palette": sp["off_palette"],
+        "specks_content": sp_content["specks"],
         "variogram_result": [float(v) for v in g_r],
         "variogram_style": [float(v) for v in g_s],
         "lags": [float(v) for v in lag],

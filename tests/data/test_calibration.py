@@ -131,3 +131,48 @@ def test_evaluate_has_the_structure_keys(torus_stripes):
     assert m["structure"] == pytest.approx(structure_distance(corpus["ideal"], laid, result_unit=h, style_unit=h,
                                                               anchors=300))
     assert m["structure_ratio"] < 1
+
+
+def test_the_tiling_has_three_flat_colours_and_thin_grout_and_repeats():
+    style = cal.tiling_image()
+    img = style.image.astype(int)
+    colours, counts = np.unique(img.reshape(-1, 3), axis=0, return_counts=True)
+    assert len(colours) == 4  # three tiles and the grout, nothing else
+    grout = np.all(img == np.round(np.array([0.12, 0.11, 0.10]) * 255).astype(int), axis=-1)
+    # thin lines: a regular hexagon's border at 3 px wide over a 28 px pitch is about 20 % of the area
+    assert 0.12 < grout.mean() < 0.28
+    rx, ry = style.repeat
+    assert np.array_equal(img[:, :rx], img[:, rx:2 * rx]) and np.array_equal(img[:ry], img[ry:2 * ry])
+    # no two neighbouring tiles alike: across every grout line the tile colours on either side differ
+    tile = ~grout
+    left, right = img[:, :-4], img[:, 4:]
+    both = tile[:, :-4] & tile[:, 4:] & grout[:, 2:-2]
+    assert both.sum() > 100 and np.all(np.any(left[both] != right[both], axis=-1))
+
+
+def test_specks_count_isolated_off_palette_points_not_noise_of_the_styles_colours(torus_stripes):
+    from pointstyle.metrics import specks
+
+    corpus_, laid, _ = torus_stripes
+    xyz, ideal = corpus_["ideal"].xyz.numpy(), corpus_["ideal"].rgb.numpy()
+    style = laid.xyz.numpy(), laid.rgb.numpy()  # the style as laid out on the content
+    assert specks(xyz, ideal, *style)["off_palette"] < 0.01  # its edges' blends are the style's too
+    assert specks(xyz, corpus_["noise"].rgb.numpy(), *style)["specks"] < 0.01  # shuffled, but on the palette
+    dotted = ideal.copy()
+    rng = np.random.default_rng(0)
+    at = rng.choice(len(xyz), size=len(xyz) // 20, replace=False)
+    dotted[at] = (1.0, 0.0, 1.0)  # magenta dots, 5 % of the points
+    got = specks(xyz, dotted, *style)
+    from scipy.spatial import cKDTree
+
+    is_dot = np.zeros(len(xyz), dtype=bool)
+    is_dot[at] = True
+    nbr = cKDTree(xyz).query(xyz[at], k=9)[1][:, 1:]
+    alone = (~is_dot[nbr]).all(1).sum() / len(xyz)  # a dot beside another dot is a blot, not a speck
+    assert got["specks"] == pytest.approx(alone, abs=0.002) and alone > 0.025
+    assert got["off_palette"] == pytest.approx(0.05, abs=0.005)
+    grey = np.full_like(ideal, 0.5)  # a flat mixture: off the palette everywhere, but no specks
+    got = specks(xyz, grey, *style)
+    assert got["off_palette"] == 1.0 and got["specks"] == 0.0
+    with pytest.raises(InputError, match="threshold"):
+        specks(xyz, ideal, *style, threshold=0)

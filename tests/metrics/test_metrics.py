@@ -353,7 +353,12 @@ def test_evaluate_reports_consistent_values():
     m = evaluate(content, style, result, anchors=300)
     assert set(m) == {"palette", "palette_content", "palette_ratio", "pattern", "pattern_content",
                       "texture", "texture_content", "texture_ratio", "structure", "structure_content",
-                      "structure_ratio", "structure_scales", "variogram_result", "variogram_style", "lags"}
+                      "structure_ratio", "structure_scales", "variogram_result", "variogram_style", "lags",
+                      "specks", "off_palette", "specks_content"}
+    from pointstyle.metrics import specks
+
+    sp = specks(result.xyz, result.rgb, style.xyz, style.rgb)
+    assert (m["specks"], m["off_palette"]) == (sp["specks"], sp["off_palette"])
     assert m["texture"] == pytest.approx(texture_distance(result, style, anchors=300))
     assert m["texture_ratio"] == pytest.approx(m["texture"] / m["texture_content"])
     assert m["palette"] == pytest.approx(palette_distance(result, style))
