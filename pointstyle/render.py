@@ -41,7 +41,7 @@ import numpy as np
 from .cloud import PointCloud
 from .errors import ConfigError
 from .grid import is_flat
-from .ops.geometry import point_spacing
+from .ops.geometry import point_spacing, robust_core
 
 __all__ = ["render", "render_views", "sheet", "save_png", "is_flat", "auto_views", "parse_up", "up_frame",
            "up_for_file", "up_from_cameras", "DEFAULT_VIEWS", "ELEVATION"]
@@ -178,36 +178,9 @@ def _camera(azimuth: float, elevation: float) -> np.ndarray:
     return np.stack([right, true_up, towards])
 
 
-#: points a render examines for strays (a seeded sample of a larger cloud)
-STRAY_SAMPLE = 5_000
-
-
-def _core(q: np.ndarray) -> np.ndarray:
-    """Mask of the points that are not strays, the ones a render frames and chooses its views from.
-
-    A stray lies beyond the 1-99 percentile box (of a seeded sample of at most
-    :data:`STRAY_SAMPLE` points) grown on each side by the box's own size along
-    that axis; the core is every point inside the box of the sample's other
-    points, grown by 5 %. A surface has no strays (its every part lies within
-    its own size of its 1-99 percentile box), so all its points are kept; so are
-    all of a cloud under 50 points.
-    """
-    n = len(q)
-    if n < 50:
-        return np.ones(n, dtype=bool)
-    s = q if n <= STRAY_SAMPLE else q[np.random.default_rng(0).choice(n, STRAY_SAMPLE, replace=False)]
-    lo, hi = np.percentile(s, [1.0, 99.0], axis=0)
-    r = hi - lo
-    ok = np.all((s >= lo - r) & (s <= hi + r), axis=1)
-    a, b = s[ok].min(0), s[ok].max(0)
-    grow = 0.05 * (b - a).max()
-    keep = np.all((q >= a - grow) & (q <= b + grow), axis=1)
-    return keep if keep.any() else np.ones(n, dtype=bool)
-
-
 def _views_local(q: np.ndarray, n: np.ndarray) -> list[View]:
     """:func:`auto_views` of positions and normals already in the up frame (z up)."""
-    core = _core(q)
+    core = robust_core(q)
     q, n = q[core], n[core]
     if len(q) < 3:
         return list(DEFAULT_VIEWS)
@@ -285,7 +258,7 @@ def render(
         cam = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]])
     else:
         cam = _camera(*(view if view is not None else _views_local(q, nrm)[0]))
-    core = _core(q)  # stray points far away do not shrink the object in the frame
+    core = robust_core(q)  # stray points far away do not shrink the object in the frame
     qc = q[core]
     p = (q - (qc.max(0) + qc.min(0)) / 2) @ cam.T
     extent = max(np.abs(p[core, :2]).max(), 1e-12) * 1.05

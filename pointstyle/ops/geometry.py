@@ -23,6 +23,8 @@ __all__ = [
     "grid_subsample",
     "knn",
     "normalise",
+    "robust_core",
+    "STRAY_SAMPLE",
     "tangent_field",
     "frame_smoothness",
     "default_up",
@@ -358,6 +360,42 @@ def normalise(xyz: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tens
     if float(scale) <= 0:
         raise InputError("cloud has zero extent: all points coincide")
     return (xyz - centre) / scale, centre, scale
+
+
+#: points :func:`robust_core` examines for strays (a seeded sample of a larger cloud)
+STRAY_SAMPLE = 5_000
+
+
+def robust_core(xyz: np.ndarray | torch.Tensor) -> np.ndarray:
+    """Mask of the points that are not strays: the surface's own points, whose extent a run
+    normalises by and a render frames and chooses its views from.
+
+    A stray (a scan's outlier: a point tens of units off a facade) lies beyond the 1-99
+    percentile box, per axis, of a seeded sample of at most :data:`STRAY_SAMPLE` points, grown on
+    each side by the box's own size along that axis; the core is every point inside the box of
+    the sample's other points, grown by 5 % of its longest side. A surface has no strays (its
+    every part lies within its own size of its 1-99 percentile box), so all its points are kept;
+    so are all of a cloud under 50 points. The boxes are along the axes of the frame ``xyz`` is
+    given in.
+
+    Args:
+        xyz: ``(N, 3)`` positions (computed in float64).
+
+    Returns:
+        ``(N,)`` bool, ``True`` for the core's points (never all ``False``).
+    """
+    q = xyz.detach().cpu().double().numpy() if isinstance(xyz, torch.Tensor) else np.asarray(xyz, np.float64)
+    n = len(q)
+    if n < 50:
+        return np.ones(n, dtype=bool)
+    s = q if n <= STRAY_SAMPLE else q[np.random.default_rng(0).choice(n, STRAY_SAMPLE, replace=False)]
+    lo, hi = np.percentile(s, [1.0, 99.0], axis=0)
+    r = hi - lo
+    ok = np.all((s >= lo - r) & (s <= hi + r), axis=1)
+    a, b = s[ok].min(0), s[ok].max(0)
+    grow = 0.05 * (b - a).max()
+    keep = np.all((q >= a - grow) & (q <= b + grow), axis=1)
+    return keep if keep.any() else np.ones(n, dtype=bool)
 
 
 def tangent_field(

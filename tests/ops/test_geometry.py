@@ -389,3 +389,29 @@ def test_surface_interpolate_in_chunks_is_exact(monkeypatch):
     whole = G.surface_interpolate(src, ns, vals, dst, nd, k=4)
     monkeypatch.setattr(G, "_CARRY_CHUNK", 777)
     assert np.array_equal(G.surface_interpolate(src, ns, vals, dst, nd, k=4), whole)
+
+
+# ---------------------------------------------------------------------------- robust core (strays)
+def test_robust_core_keeps_every_point_of_a_surface():
+    import trimesh
+
+    box, _ = trimesh.sample.sample_surface(trimesh.creation.box(extents=(4.0, 1.0, 0.2)), 3000, seed=0)
+    yy, xx = np.mgrid[0:80, 0:80]
+    plane = np.stack([xx * 0.1, yy * 0.1, np.zeros_like(xx)], -1).reshape(-1, 3).astype(np.float64)
+    for xyz in (_sphere(5000), _sphere(20_000, seed=1) * 1e3 + 1e6, plane, box):
+        assert G.robust_core(xyz).all()
+    assert G.robust_core(np.array([[0.0, 0, 0]] * 40 + [[1e6, 0, 0]] * 9)).all()  # under 50 points: all kept
+
+
+def test_robust_core_leaves_out_exactly_the_far_strays():
+    rng = np.random.default_rng(3)
+    surface = _sphere(5000)
+    d = rng.normal(size=(5, 3))
+    far = 50 * 2 * np.sqrt(3) * d / np.linalg.norm(d, axis=1, keepdims=True)  # 50 of the sphere's diagonals off
+    xyz = np.concatenate([surface[:2000], far, surface[2000:]])
+    core = G.robust_core(xyz)
+    assert core.dtype == bool and core.shape == (5005,)
+    np.testing.assert_array_equal(np.flatnonzero(~core), np.arange(2000, 2005))
+    np.testing.assert_array_equal(G.robust_core(torch.from_numpy(xyz).float()), core)  # a tensor: the same mask
+    big = np.concatenate([_sphere(60_000, seed=2), far])  # a seeded sample of a larger cloud: the same rule
+    np.testing.assert_array_equal(np.flatnonzero(~G.robust_core(big)), np.arange(60_000, 60_005))
