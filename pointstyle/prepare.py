@@ -1,9 +1,11 @@
 """Getting clouds ready for a run: a common frame, and the style laid out like the content.
 
-- :func:`normalise_cloud`: centre on the bounding-box centre and scale to unit
-  diagonal, computed in float64 *before* the cast to the run's dtype, so that a
-  cloud far from the origin (coordinates of 1e6 or 1e9, as scans have) keeps its
-  shape; the returned centre and scale restore it.
+- :func:`normalise_cloud`: centre on the surface's bounding-box centre and scale
+  to its unit diagonal (the box of :func:`~pointstyle.ops.geometry.robust_core`:
+  a few stray points far off, a scan's outliers, do not shrink the surface),
+  computed in float64 *before* the cast to the run's dtype, so that a cloud far
+  from the origin (coordinates of 1e6 or 1e9, as scans have) keeps its shape;
+  the returned centre and scale restore it.
 - :func:`prepare_style`: the style scaled by ``style_scale`` and resampled to the
   content's spacing and sampling pattern.
 """
@@ -12,6 +14,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from typing import Optional
 
 import numpy as np
 import torch
@@ -21,31 +24,62 @@ from .errors import InputError
 from .grid import flat_cloud_to_image, is_flat
 from .ops import geometry
 
-__all__ = ["normalise_cloud", "sampling_regularity", "prepare_style", "prepare_image_style", "image_pitch", "resample_flat"]
+__all__ = ["normalise_cloud", "find_outliers", "sampling_regularity", "prepare_style", "prepare_image_style", "image_pitch", "resample_flat"]
 
 
-def normalise_cloud(cloud: PointCloud, dtype: torch.dtype = torch.float32
+def normalise_cloud(cloud: PointCloud, dtype: torch.dtype = torch.float32, core: Optional[np.ndarray] = None
                     ) -> tuple[PointCloud, torch.Tensor, torch.Tensor]:
-    """The cloud centred and scaled to unit bounding-box diagonal, in ``dtype``.
+    """The cloud centred and scaled to the unit bounding-box diagonal of its surface, in ``dtype``.
 
-    The centring is done in float64 whatever ``dtype`` is, so large coordinates
-    lose no precision before the cast.
+    The box is that of the surface's own points (``core``, by default
+    :func:`geometry.robust_core`), so a few stray points far off (a scan's
+    outliers) neither move the centre nor shrink the surface: they keep their
+    place and lie beyond the unit extent. A cloud with no strays is normalised by
+    its whole bounding box, exactly as before strays were looked for. The
+    centring is done in float64 whatever ``dtype`` is, so large coordinates lose
+    no precision before the cast.
+
+    Args:
+        cloud: the cloud (every point is returned, in order).
+        dtype: the returned cloud's dtype.
+        core: ``(N,)`` bool mask of the points whose box sets the frame, if known.
 
     Returns:
         ``(normalised cloud, centre (3,) float64, scale () float64)`` with
-        ``xyz = xyz_n * scale + centre``.
+        ``xyz = xyz_n * scale + centre`` for every point.
 
     Raises:
         InputError: all points coincide.
     """
     x64 = cloud.xyz.detach().double()
-    lo, hi = x64.min(0).values, x64.max(0).values
+    core = geometry.robust_core(x64) if core is None else np.asarray(core, dtype=bool)
+    box = x64 if core.all() else x64[torch.from_numpy(core).to(x64.device)]
+    lo, hi = box.min(0).values, box.max(0).values
+    if not core.all() and not float((hi - lo).norm()) > 0:  # the strays surround one point: no surface, the whole box
+        lo, hi = x64.min(0).values, x64.max(0).values
     centre = (lo + hi) / 2
     scale = (hi - lo).norm()
     if not float(scale) > 0:
         raise InputError(f"the cloud's {len(cloud)} points all coincide: its extent is zero")
     xyz = ((x64 - centre) / scale).to(dtype)
     return PointCloud(xyz, cloud.normals.to(dtype), cloud.rgb.to(dtype)), centre, scale
+
+
+def find_outliers(cloud: PointCloud, remove: bool = False) -> tuple[PointCloud, np.ndarray, int]:
+    """A content's stray points: those outside :func:`geometry.robust_core` (a scan's outliers, far
+    off its surface).
+
+    Returns:
+        ``(cloud, core, n)``: the cloud (without its strays when ``remove``, the other points in
+        order), the mask of its surface's points for :func:`normalise_cloud` (all ``True`` when
+        removed: the frame is the same either way) and ``n``, the strays found.
+    """
+    core = geometry.robust_core(cloud.xyz)
+    n = int(len(core) - np.count_nonzero(core))
+    if remove and n:
+        cloud = cloud.take(np.flatnonzero(core))
+        core = np.ones(len(cloud), dtype=bool)
+    return cloud, core, n
 
 
 def sampling_regularity(xyz: torch.Tensor) -> float:

@@ -88,6 +88,30 @@ def plane() -> PointCloud:
     return make_plane()
 
 
+def make_scan_with_strays(n: int = 5000, strays: int = 5, far: float = 50.0, seed: int = 0
+                          ) -> tuple[PointCloud, np.ndarray]:
+    """A unit-sphere surface of ``n`` points (exact normals, random colours) with ``strays`` points
+    ``far`` diagonals of it from its centre, in random directions, at random places in the order
+    (a scan's outliers). Returns ``(cloud (float32), the strays' sorted indices)``."""
+    rng = np.random.default_rng(seed)
+    surface = sphere_points(n, seed)
+    d = rng.normal(size=(strays, 3))
+    out = far * 2 * np.sqrt(3.0) * d / np.linalg.norm(d, axis=1, keepdims=True)  # the sphere's box: 2 sqrt(3)
+    idx = np.sort(rng.choice(n + strays, strays, replace=False))
+    xyz = np.empty((n + strays, 3))
+    rest = np.setdiff1d(np.arange(n + strays), idx)
+    xyz[rest], xyz[idx] = surface, out
+    normals = xyz / np.linalg.norm(xyz, axis=1, keepdims=True)
+    return PointCloud.create(xyz, normals, rng.random((n + strays, 3)), dtype=torch.float32), idx
+
+
+@pytest.fixture(scope="session")
+def scan_with_strays() -> tuple[PointCloud, np.ndarray]:
+    """5000 points on a unit sphere and 5 strays 50 diagonals away: ``(cloud, their indices)``
+    (:func:`make_scan_with_strays`; do not mutate)."""
+    return make_scan_with_strays()
+
+
 @pytest.fixture(scope="session")
 def style_image() -> np.ndarray:
     """A 64 x 64 uint8 stripe image (period 16 pixels)."""

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -10,8 +12,11 @@ from pointstyle import PointCloud
 from pointstyle.errors import InputError
 from pointstyle.grid import flat_cloud_to_image, image_to_cloud
 from pointstyle.ops import geometry
-from pointstyle.prepare import (image_pitch, normalise_cloud, prepare_image_style, prepare_style, resample_flat,
-                                sampling_regularity)
+from pointstyle.prepare import (find_outliers, image_pitch, normalise_cloud, prepare_image_style, prepare_style,
+                                resample_flat, sampling_regularity)
+
+#: the real COLMAP sparse cloud of issue 23 (not in a user's clone: its test is skipped there)
+BK_POINTS = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "bk-scan105" / "points3D.txt"
 
 
 def test_normalise_cloud_is_unit_diagonal_and_undone_by_centre_and_scale(sphere64):
@@ -23,6 +28,67 @@ def test_normalise_cloud_is_unit_diagonal_and_undone_by_centre_and_scale(sphere6
     torch.testing.assert_close(c.xyz.double() * scale + centre, far.xyz, rtol=0, atol=1e-6 * float(scale))
     with pytest.raises(InputError, match="all coincide"):
         normalise_cloud(PointCloud.create(np.ones((4, 3)), np.tile([0.0, 0, 1], (4, 1))))
+
+
+def _diagonal(xyz: torch.Tensor) -> float:
+    return float((xyz.double().max(0).values - xyz.double().min(0).values).norm())
+
+
+def test_a_few_strays_do_not_shrink_the_surface(scan_with_strays):
+    cloud, strays = scan_with_strays
+    surface = np.setdiff1d(np.arange(len(cloud)), strays)
+    c, centre, scale = normalise_cloud(cloud, torch.float64)
+    assert len(c) == len(cloud)  # every point, in order
+    assert _diagonal(c.xyz[surface]) == pytest.approx(1.0, abs=1e-9)  # the whole box would make it about 0.01
+    assert float(c.xyz[strays].norm(dim=1).min()) > 40  # the strays keep their place, far beyond unit extent
+    torch.testing.assert_close(c.xyz * scale + centre, cloud.xyz.double(), rtol=0, atol=1e-9 * float(scale))
+    alone, centre_s, scale_s = normalise_cloud(cloud.take(surface), torch.float64)
+    assert torch.equal(centre, centre_s) and torch.equal(scale, scale_s)  # the frame of the surface alone
+    assert torch.equal(alone.xyz, c.xyz[surface])
+
+
+@pytest.mark.parametrize("name", ["sphere", "sphere64", "plane", "far"])
+def test_a_cloud_without_strays_is_normalised_by_its_whole_box(request, name, sphere_factory):
+    if name == "far":  # 5000 points, far from the origin
+        s = sphere_factory(5000, dtype=torch.float64)
+        cloud = PointCloud(s.xyz * 1e3 + 1e6, s.normals, s.rgb)
+    else:
+        cloud = request.getfixturevalue(name)
+    for dtype in (torch.float32, torch.float64):
+        c, centre, scale = normalise_cloud(cloud, dtype)
+        x64 = cloud.xyz.double()
+        box, c0, s0 = geometry.normalise(x64)  # the plain bounding box, as before strays were looked for
+        assert torch.equal(centre, c0) and torch.equal(scale, s0) and torch.equal(c.xyz, box.to(dtype))
+    assert find_outliers(cloud)[2] == 0
+
+
+def test_find_outliers_counts_and_on_request_drops_exactly_the_strays(scan_with_strays):
+    cloud, strays = scan_with_strays
+    kept, core, n = find_outliers(cloud)
+    assert kept is cloud and n == 5 and np.array_equal(np.flatnonzero(~core), strays)
+    dropped, core2, n2 = find_outliers(cloud, remove=True)
+    surface = np.setdiff1d(np.arange(len(cloud)), strays)
+    assert n2 == 5 and core2.all() and len(dropped) == len(cloud) - 5
+    assert torch.equal(dropped.xyz, cloud.xyz[surface]) and torch.equal(dropped.rgb, cloud.rgb[surface])
+    # the same frame either way
+    a, b = normalise_cloud(cloud, core=core), normalise_cloud(dropped, core=core2)
+    assert torch.equal(a[1], b[1]) and torch.equal(a[2], b[2])
+
+
+@pytest.mark.skipif(not BK_POINTS.is_file(), reason="the shared BK data (../shared/data) is not here")
+def test_the_bk_sparse_cloud_is_framed_by_its_facade():
+    """COLMAP's sparse cloud of the BK building (issue 23): a few points tens of units off the facade."""
+    import pointstyle as ps
+
+    bk = ps.load(BK_POINTS)
+    x = bk.xyz.double().numpy()
+    core = geometry.robust_core(bk.xyz)
+    far = np.linalg.norm(x - np.median(x, 0), axis=1) > 10  # the facade is about 15 units across
+    assert far.sum() > 50 and not core[far].any()
+    assert core.mean() > 0.99
+    c, _, _ = normalise_cloud(bk, torch.float64)
+    assert _diagonal(c.xyz[torch.from_numpy(core)]) == pytest.approx(1.0)  # the whole box: 0.095
+    assert _diagonal(c.xyz) > 5
 
 
 def test_sampling_regularity_tells_a_grid_from_a_random_sample(plane):
