@@ -129,7 +129,8 @@ class StyleConfig:
     projected on each tangent plane and diffused over the surface."""
     style_scale: float = 2.5
     """How large the style appears on the surface: the style's bounding-box diagonal relative to the
-    content's. Larger values give a larger pattern."""
+    content's (its surface's, stray points left out: ``remove_outliers``). Larger values give a larger
+    pattern."""
     colour_levels: tuple[int, ...] = (1, 2, 3, 4)
     """Levels of the colour field with free variables (level ``l``: one RGB node per voxel of
     ``spacing * 2**l``; 0 is one per point). Dropping 0 forbids per-point speckle. On a detail-sized
@@ -143,6 +144,14 @@ class StyleConfig:
     """Weight of the offset smoothness term (offsets minus their neighbours' mean, in units of the spacing)."""
     offset_limit: float = 0.05
     """Largest offset length, as a fraction of the content's bounding-box diagonal (a tanh of the length)."""
+    remove_outliers: bool = False
+    """Drop the content's stray points from the result. A run always frames the content by its
+    surface's own points (:func:`pointstyle.ops.geometry.robust_core`: a few points far off, a
+    scan's outliers, do not shrink the surface, and with it the style's scale, the pyramid and the
+    renders) and says how many lie outside (a ``UserWarning``; ``result.info["outliers"]``); they
+    are still stylised and kept, in order. ``True``: ``result.cloud`` holds the other points only
+    (in order; ``result.info["outliers_removed"]``). Not for a mesh content, whose vertices are
+    never removed (a :class:`~pointstyle.errors.ConfigError`)."""
     mesh_samples: int = 10_000
     """A mesh content is stylised on ``max(mesh_samples, V)`` surface samples (``V``: its vertices),
     uniform in area, and the result carried back to the mesh (:mod:`pointstyle.mesh`)."""
@@ -276,8 +285,9 @@ class StyleConfig:
                                           or not (a > 0 and math.isfinite(a)) for a in shares):
             raise ConfigError(f"pyramid_steps must hold {len(pyr)} positive number(s), one per pyramid stage, "
                               f"got {shares}")
-        if not isinstance(self.detail_sample, bool):
-            raise ConfigError(f"detail_sample must be True or False, got {self.detail_sample!r}")
+        for name in ("detail_sample", "remove_outliers"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if self.threads is not None and (not _is_int(self.threads) or self.threads < 1):
             raise ConfigError(f"threads must be an integer >= 1 or None, got {self.threads!r}")
         self.resolved_device()  # raises naming `device`
@@ -418,7 +428,7 @@ class StyleResult:
 
     Attributes:
         cloud: the stylised cloud, in the content's original coordinates, every
-            content point in order.
+            content point in order (but its stray points with ``remove_outliers=True``).
         history: total loss before the first step, then after each step (empty
             for a closed-form method).
         config: the settings the method ran with: a :class:`StyleConfig` for

@@ -19,7 +19,8 @@ from .errors import ConfigError, InputError, UnknownSettingError
 from .grid import is_flat
 from .io import as_cloud, as_mesh, is_mesh_input
 from .ops import geometry
-from .prepare import normalise_cloud, prepare_style, sampling_regularity
+from .prepare import find_outliers, normalise_cloud, prepare_style, sampling_regularity
+from .transfer import check_outlier_removal
 
 __all__ = ["stylize", "evaluate_result", "mesh_samples"]
 
@@ -60,7 +61,9 @@ def stylize(
     Returns:
         A :class:`StyleResult`; ``result.cloud`` has every content point in order,
         at the content's positions (moved by the offsets when ``offsets=True``)
-        with the new colours. For a mesh content, ``result.cloud`` is the surface
+        with the new colours; with ``remove_outliers=True``, all but the content's
+        stray points (a scan's outliers, far off its surface: their count is
+        ``result.info["outliers"]``, and without it a ``UserWarning`` says it). For a mesh content, ``result.cloud`` is the surface
         samples and ``result.mesh`` the mesh, with the input's faces and vertex
         order, its colours carried back to the vertices (or baked into a texture,
         ``mesh_colours="texture"``), of the kind passed in (trimesh in, trimesh
@@ -68,7 +71,8 @@ def stylize(
         points (``mazeika``) changes only the mesh's colours.
 
     Raises:
-        ConfigError: an unknown method, setting or value (the message names it).
+        ConfigError: an unknown method, setting or value (the message names it);
+            ``remove_outliers`` for a mesh content (its vertices are never removed) or a baseline.
         InputError: an input that cannot be used (the message names it).
     """
     m = methods.get(method)
@@ -82,10 +86,13 @@ def stylize(
                                       "fields (a baseline's own options go with its method=)")
         cfg = (config.replace(**settings) if settings else config) if config is not None else StyleConfig(**settings)
         if is_mesh_input(content):
+            check_outlier_removal(cfg, mesh=True)  # before the mesh is read and sampled
             style_cloud = as_cloud(style, "style")
             return _stylize_mesh(content, style_cloud, lambda c, surface: m.run(c, style_cloud, cfg, surface=surface),
                                  cfg)
         return m.run(as_cloud(content, "content"), as_cloud(style, "style"), cfg)
+    if config is not None and config.remove_outliers:
+        raise ConfigError(f"remove_outliers is pointstyle's own setting; method {method!r} keeps every point")
     kw = {**(method_options or {}), **settings}
     mesh_kw = {name: kw.pop(name, getattr(config if config is not None else StyleConfig, name))
                for name in ("mesh_samples", "mesh_colours", "texture_size")}
@@ -186,7 +193,9 @@ def _stylize_mesh(content: Any, style: Any, run: Any, cfg: StyleConfig) -> Style
 def evaluate_result(content: Any, style: Any, result: Any, config: Optional[StyleConfig] = None) -> dict[str, Any]:
     """Score a result with the network-free metrics, in the frame ``stylize`` used.
 
-    The content and result are normalised to unit diagonal; the style is laid
+    The content and result are normalised to their surface's unit diagonal (as
+    :func:`stylize` does: stray points left out of the extent, and out of the
+    content with ``config.remove_outliers``, then the result's); the style is laid
     out as :func:`stylize` lays it (``config.style_scale``, resampled to the
     content's spacing), so the pattern is compared at the size it was asked to
     appear. See :func:`pointstyle.metrics.evaluate` for the keys.
@@ -206,12 +215,13 @@ def evaluate_result(content: Any, style: Any, result: Any, config: Optional[Styl
                          else mesh.sample(len(result_cloud), seed=cfg.seed).cloud)
     else:
         content_cloud = as_cloud(content, "content")
-    c, _, _ = normalise_cloud(content_cloud, torch.float64)
+    content_cloud, core, _ = find_outliers(content_cloud, cfg.remove_outliers)
+    c, _, _ = normalise_cloud(content_cloud, torch.float64, core)
     h = geometry.point_spacing(c.xyz)
     s = prepare_style(as_cloud(style, "style"), h, cfg.style_scale, cfg.max_style_points, cfg.seed,
                       sampling_regularity(c.xyz))
     if len(result_cloud) != len(c):
         raise InputError(f"result has {len(result_cloud)} points, the content {len(c)}: pass the result of this "
-                         "content")
+                         "content (and for one made with remove_outliers=True, a config with it)")
     r = PointCloud(c.xyz, c.normals, result_cloud.rgb.detach().double())
     return metrics.evaluate(c, s, r, result_unit=h, style_unit=h)

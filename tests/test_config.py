@@ -58,6 +58,7 @@ def test_to_dict_and_from_dict_round_trip_through_json():
     (dict(device="tpu"), "device must be 'auto', 'cpu', 'cuda' or 'cuda:N', got 'tpu'"),
     (dict(threads=0), "threads must be an integer >= 1 or None, got 0"),
     (dict(detail_sample="yes"), "detail_sample must be True or False"),
+    (dict(remove_outliers=1), "remove_outliers must be True or False, got 1"),
     (dict(mesh_colours="uv"), "mesh_colours must be one of 'vertex', 'texture'; got 'uv'"),
     (dict(network_options=[4, 8]), "network_options must be a dict"),
     (dict(weights_dir="/nonexistent/folder"), "weights_dir: '/nonexistent/folder' is not a folder"),

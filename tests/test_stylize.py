@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from dataclasses import fields
 
 import numpy as np
@@ -11,7 +12,7 @@ import pytest
 import torch
 from PIL import Image
 
-from pointstyle import PointCloud, StyleConfig, StyleResult, networks, save, stylize
+from pointstyle import PointCloud, StyleConfig, StyleResult, evaluate_result, networks, save, stylize
 from pointstyle.errors import ConfigError, InputError, InputTypeError, NonFiniteError, UnknownSettingError
 
 FAST = dict(steps=4, progress=False)
@@ -395,3 +396,67 @@ def test_style_loss_none_is_the_networks_own(sphere, style_image):
     assert StyleConfig(network="vgg19", style_loss="swd").resolved_style_loss() == "swd"
     res = stylize(sphere, style_image, network="vgg19", steps=1, progress=False)
     assert res.info["style_loss"] == "gram"
+
+
+# ---------------------------------------------------------------------------- strays (a scan's outliers)
+STRAYS = dict(steps=3, progress=False, network="local")
+
+
+@pytest.fixture(scope="module")
+def strays_run(scan_with_strays, style_image):
+    cloud, _ = scan_with_strays
+    with pytest.warns(UserWarning, match=r"content: 5 of its 5005 points lie outside its surface's extent.* "
+                                         r"remove_outliers=True \(--remove-outliers\) drops them"):
+        return stylize(cloud, style_image, **STRAYS)
+
+
+@pytest.fixture(scope="module")
+def surface_run(scan_with_strays, style_image):
+    """The sphere without its strays."""
+    cloud, strays = scan_with_strays
+    return stylize(cloud.take(np.setdiff1d(np.arange(len(cloud)), strays)), style_image, **STRAYS)
+
+
+def test_strays_are_reported_and_kept_and_the_scale_follows_the_surface(strays_run, surface_run, scan_with_strays):
+    cloud, _ = scan_with_strays
+    assert len(strays_run.cloud) == len(cloud) and torch.equal(strays_run.cloud.xyz, cloud.xyz)
+    assert torch.isfinite(strays_run.cloud.rgb).all()
+    assert strays_run.info["outliers"] == 5 and strays_run.info["outliers_removed"] is False
+    assert strays_run.info["content_points"] == len(cloud)
+    # the spacing, the working sample and the style's layout are the surface's own (the whole box: 1/50 of them)
+    assert strays_run.info["spacing"] == pytest.approx(surface_run.info["spacing"], rel=0.01)
+    assert strays_run.info["style_points"] == pytest.approx(surface_run.info["style_points"], rel=0.05)
+    assert surface_run.info["outliers"] == 0
+
+
+def test_remove_outliers_drops_exactly_the_strays(scan_with_strays, style_image, surface_run, monkeypatch):
+    cloud, strays = scan_with_strays
+    surface = np.setdiff1d(np.arange(len(cloud)), strays)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # asked for: no warning
+        res = stylize(cloud, style_image, remove_outliers=True, **STRAYS)
+    assert torch.equal(res.cloud.xyz, cloud.xyz[surface]) and torch.equal(res.cloud.normals, cloud.normals[surface])
+    assert res.info["outliers"] == 5 and res.info["outliers_removed"] is True
+    assert res.info["content_points"] == len(cloud) and res.config.remove_outliers
+    # the frame of the surface alone: the same run, the same bytes
+    assert torch.equal(res.cloud.rgb, surface_run.cloud.rgb) and res.history == surface_run.history
+    from pointstyle import metrics  # what the scores are computed on (the metrics themselves: tests/metrics)
+    from pointstyle.prepare import normalise_cloud
+
+    monkeypatch.setattr(metrics, "evaluate", lambda c, s, r, **kw: (c, s, r, kw))
+    c, _, r, _ = evaluate_result(cloud, style_image, res)  # the result's config says the strays went
+    assert torch.equal(c.xyz, normalise_cloud(cloud.take(surface), torch.float64)[0].xyz)
+    assert torch.equal(r.rgb, res.cloud.rgb.double())
+    with pytest.raises(InputError, match="remove_outliers=True"):
+        evaluate_result(cloud, style_image, res.cloud)
+
+
+def test_remove_outliers_is_refused_for_a_mesh_or_a_baseline(style_image):
+    import trimesh
+
+    mesh = trimesh.creation.icosphere(subdivisions=2)
+    with pytest.raises(ConfigError, match="remove_outliers=True .* a mesh's vertices are never removed"):
+        stylize(mesh, style_image, remove_outliers=True, **FAST)
+    with pytest.raises(ConfigError, match="remove_outliers is pointstyle's own setting; method 'reinhard'"):
+        stylize(np.random.default_rng(0).random((100, 6)), style_image, StyleConfig(remove_outliers=True),
+                method="reinhard")

@@ -8,7 +8,8 @@ Wasserstein, nearest-neighbour and set losses) match the style's, optionally
 keeping the content's own features at one tap.
 
 Both clouds are first brought to a common scale (:mod:`pointstyle.prepare`):
-each to unit bounding-box diagonal, the style then multiplied by
+each to unit bounding-box diagonal (the content's surface's: a few stray points
+far off, a scan's outliers, are left out of its extent), the style then multiplied by
 ``style_scale`` and laid at the content's point spacing (an image on its own
 pixel grid for ``vgg19``), so one kernel unit means the same length on both.
 A dense content is not optimised point by point: :mod:`pointstyle.pyramid`
@@ -30,6 +31,6 @@ One module per job:
 
 from .objective import style_term
 from .offsets import bounded_offsets
-from .run import transfer
+from .run import check_outlier_removal, transfer
 
-__all__ = ["transfer", "style_term", "bounded_offsets"]
+__all__ = ["transfer", "check_outlier_removal", "style_term", "bounded_offsets"]

@@ -2,7 +2,8 @@
 
 :func:`transfer` is pointstyle's own method (``stylize(method="pointstyle")``):
 it picks the network, sets the threads the run may use (the same bytes at any
-thread count), normalises the content, plans the coarse-to-fine stages over a
+thread count), normalises the content by its surface's extent (a few stray points far off,
+a scan's outliers, are counted, said and, with ``remove_outliers``, dropped), plans the coarse-to-fine stages over a
 working sample sized by the style's detail (:mod:`pointstyle.pyramid`), runs
 each (:func:`~pointstyle.transfer.stage.run_stage`), carries each stage's
 colours over the surface to the next and, at the end, to every content point,
@@ -24,10 +25,10 @@ from ..config import StyleConfig, StyleResult
 from ..errors import ConfigError, InputError
 from ..grid import is_flat
 from ..ops import determinism, geometry
-from ..prepare import normalise_cloud
+from ..prepare import find_outliers, normalise_cloud
 from .stage import RunContext, StageResult, run_stage
 
-__all__ = ["transfer"]
+__all__ = ["transfer", "check_outlier_removal"]
 
 _WARNED_CNR = False
 
@@ -40,6 +41,17 @@ def _warn_no_strict_cnr() -> None:
                       "was imported, or MKL_CBWR is set to a non-strict mode), so deterministic runs use one "
                       "thread. Import pointstyle before running torch code, or set MKL_CBWR=AUTO,STRICT, or pass "
                       "deterministic=False", RuntimeWarning, stacklevel=3)
+
+
+def check_outlier_removal(cfg: StyleConfig, mesh: bool) -> None:
+    """Refuse ``remove_outliers`` for a mesh content (``mesh``): its vertices are never removed.
+
+    Raises:
+        ConfigError: ``cfg.remove_outliers`` for a mesh.
+    """
+    if mesh and cfg.remove_outliers:
+        raise ConfigError("remove_outliers=True (--remove-outliers) is for a point cloud content: a mesh's vertices "
+                          "are never removed (its faces hold them); run without it")
 
 
 def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface: Optional[Any] = None
@@ -58,14 +70,18 @@ def transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface: 
             offsets are free 3-D vectors per point, regularised on the kNN graph.
 
     Returns:
-        A :class:`StyleResult` with every content point, in order. When only colours move,
+        A :class:`StyleResult` with every content point, in order (but the strays with
+        ``cfg.remove_outliers``: :func:`pointstyle.prepare.find_outliers`). When only colours move,
         ``result.cloud.xyz`` *is* the content's positions, bit for bit.
 
     Raises:
         InputError: too few points, a style with too few points at this scale.
-        ConfigError: a layer or content layer that is not a tap of the network.
+        ConfigError: a layer or content layer that is not a tap of the network; ``remove_outliers``
+            for a mesh content (:func:`check_outlier_removal`).
     """
     from .. import networks
+
+    check_outlier_removal(cfg, surface is not None)
 
     if cfg.network is None:  # the default: vgg19 for an image style, local for a cloud style
         cfg = cfg.replace(network=cfg.resolved_network(image_style=is_flat(style)))
@@ -123,7 +139,18 @@ def _transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface:
         raise ConfigError(f"content_layer: {content_layer!r} is not a tap of {cfg.network!r}; taps are "
                           f"{list(net.taps)}")
 
-    c, centre, scale = normalise_cloud(content, dtype)  # on the CPU: geometry is prepared there
+    n_content = len(content)
+    content, core, outliers = find_outliers(content, cfg.remove_outliers)
+    if outliers and not cfg.remove_outliers and surface is None:  # said at the caller of stylize()
+        warnings.warn(f"content: {outliers} of its {n_content} points lie outside its surface's extent (stray points "
+                      f"far off, as a scan's outliers): the scale, the pyramid and the renders follow the other "
+                      f"{n_content - outliers}; remove_outliers=True (--remove-outliers) drops them from the result",
+                      stacklevel=5)
+    elif outliers and surface is not None:
+        warnings.warn(f"content: {outliers} of the mesh's {n_content} surface samples lie outside its surface's extent "
+                      f"(a part far off): the scale and the pyramid follow the other {n_content - outliers}",
+                      stacklevel=7)
+    c, centre, scale = normalise_cloud(content, dtype, core)  # on the CPU: geometry is prepared there
     x_np = c.xyz.double().numpy()
     h = geometry.point_spacing(x_np)
     flat = is_flat(style)
@@ -183,7 +210,9 @@ def _transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface:
     if run.stop_reason == "non-finite" and len(history) <= 1:
         warnings.warn("the loss was not finite at the first step; the content is returned unchanged", stacklevel=3)
     info: dict[str, Any] = {
-        "content_points": len(c),
+        "content_points": n_content,
+        "outliers": outliers,
+        "outliers_removed": bool(outliers and cfg.remove_outliers),
         "working_points": len(working),
         "detail_spacing": detail,
         "style_points": out.style_points,
