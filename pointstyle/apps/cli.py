@@ -1,7 +1,7 @@
 """The ``pointstyle`` command line.
 
     pointstyle transfer CONTENT STYLE --output OUT.ply [--steps N] [--seed S]
-                        [--style-scale X] [--offsets] [--render OUT.png] [--up AXIS] [--force]
+                        [--style-scale X] [--offsets] [--remove-outliers] [--render OUT.png] [--up AXIS] [--force]
     pointstyle demo --out DIR [--steps N] [--force]
     pointstyle render CLOUD --output X.png [--up AXIS] [--force]
     pointstyle reconstruct CAPTURE --output CLOUD.ply [--mesh MESH.glb] [--resolution N] [--force]
@@ -151,6 +151,8 @@ def _config_from_args(args: argparse.Namespace):
         kw["threads"] = args.threads
     if getattr(args, "all_points", False):
         kw["detail_sample"] = False
+    if getattr(args, "remove_outliers", False):
+        kw["remove_outliers"] = True
     for name, cast in (("pyramid", int), ("pyramid_steps", float)):
         v = getattr(args, name, None)
         if v is not None:
@@ -228,6 +230,8 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
 
     if args.method not in methods.available():
         raise ConfigError(f"--method must be one of {', '.join(methods.available())}, got {args.method!r}")
+    if getattr(args, "remove_outliers", False) and args.method != "pointstyle":
+        raise ConfigError(f"--remove-outliers is pointstyle's own option; --method {args.method} keeps every point")
     output = Path(args.output)
     render_path = Path(args.render) if args.render else None
     from ..errors import OutputFormatError
@@ -247,6 +251,9 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
             cfg = cfg.replace(direction=tuple(float(x) for x in u))
     cfg.validate()
     if is_mesh_input(args.content):  # a mesh in gives a mesh out: stylize reads it, faces kept
+        from ..transfer import check_outlier_removal
+
+        check_outlier_removal(cfg, mesh=True)  # its vertices are never removed
         if args.points is not None:
             cfg = cfg.replace(mesh_samples=args.points)
         if cfg.mesh_colours == "texture" and output.suffix.lower() not in TEXTURE_OUT_EXTS:
@@ -267,7 +274,9 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
     style = load(args.style)
     summary = _run_transfer(content, style, cfg, output, render_path, args.force, args.method, up=up,
                             style_up=style_up)
-    print(f"wrote {output} ({max(summary['steps'] - 1, 0)} steps, {summary['seconds']:.1f} s, stop: {summary['stop_reason']})")
+    dropped = summary["info"].get("outliers") if summary["info"].get("outliers_removed") else None
+    print(f"wrote {output} ({max(summary['steps'] - 1, 0)} steps, {summary['seconds']:.1f} s, stop: {summary['stop_reason']}"
+          + (f", {dropped} outliers removed" if dropped else "") + ")")
     if render_path:
         print(f"wrote {render_path}")
     return 0
@@ -557,6 +566,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help=UP_HELP + "; also where the style's up goes on the surface unless --direction says")
     t.add_argument("--points", type=int, default=None,
                    help="surface samples of a mesh content: at least this many and one per vertex (default 10000)")
+    t.add_argument("--remove-outliers", dest="remove_outliers", action="store_true",
+                   help="a point cloud content: leave its stray points (a scan's outliers, far off the surface, which "
+                        "are counted and reported anyway) out of the result")
     t.add_argument("--texture", action="store_true",
                    help="mesh content: stylise it at texel resolution and write a textured mesh (its own UV map, or "
                         "a new xatlas atlas when it has none; .glb embeds the texture, .obj writes NAME.mtl and "

@@ -184,6 +184,43 @@ def test_transfer_bad_config_and_missing_folder(tmp_path, inputs, capsys):
     assert _files(tmp_path) == ["in"]
 
 
+def test_transfer_remove_outliers(tmp_path, inputs, scan_with_strays, capsys):
+    """A scan's strays: reported and kept by default, left out of the saved result with --remove-outliers."""
+    _, style = inputs
+    cloud, strays = scan_with_strays
+    scan = tmp_path / "in" / "scan.ply"
+    save(cloud, scan)
+    out = tmp_path / "out"
+    out.mkdir()
+    run = ["transfer", str(scan), str(style), "--steps", "2", "--quiet", "--network", "local"]
+    with pytest.warns(UserWarning, match=r"5 of its 5005 points lie outside .* \(--remove-outliers\)"):
+        assert main(run + ["-o", str(out / "kept.ply")]) == 0
+    assert len(load(out / "kept.ply")) == len(cloud)
+    assert json.loads((out / "kept.json").read_text())["info"]["outliers"] == 5
+    capsys.readouterr()
+    assert main(run + ["-o", str(out / "r.ply"), "--remove-outliers"]) == 0
+    assert "5 outliers removed" in capsys.readouterr().out
+    res = load(out / "r.ply")
+    np.testing.assert_allclose(res.xyz.numpy(), np.delete(cloud.xyz.numpy(), strays, axis=0), atol=1e-6)
+    summary = json.loads((out / "r.json").read_text())
+    assert summary["config"]["remove_outliers"] is True
+    assert summary["info"]["outliers"] == 5 and summary["info"]["outliers_removed"] is True
+
+
+def test_remove_outliers_refused_for_a_mesh_or_a_baseline_before_any_work(tmp_path, inputs, box_obj, capsys):
+    _, style = inputs
+    out = tmp_path / "out"
+    out.mkdir()
+    assert main(["transfer", str(box_obj), str(style), "-o", str(out / "r.ply"), "--remove-outliers",
+                 "--quiet"]) == 2
+    assert "--remove-outliers" in capsys.readouterr().err
+    content = tmp_path / "in" / "content.ply"
+    assert main(["transfer", str(content), str(style), "-o", str(out / "r.ply"), "--remove-outliers",
+                 "--method", "reinhard", "--quiet"]) == 2
+    assert "--remove-outliers is pointstyle's own option; --method reinhard" in capsys.readouterr().err
+    assert _files(out) == []
+
+
 def test_usage_errors_exit_2(capsys):
     with pytest.raises(SystemExit) as info:
         main(["transfer"])
