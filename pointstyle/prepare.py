@@ -24,7 +24,8 @@ from .errors import InputError
 from .grid import flat_cloud_to_image, is_flat
 from .ops import geometry
 
-__all__ = ["normalise_cloud", "find_outliers", "sampling_regularity", "prepare_style", "prepare_image_style", "image_pitch", "resample_flat"]
+__all__ = ["normalise_cloud", "find_outliers", "sampling_regularity", "prepare_style", "prepare_image_style",
+           "image_pitch", "resample_flat"]
 
 
 def normalise_cloud(cloud: PointCloud, dtype: torch.dtype = torch.float32, core: Optional[np.ndarray] = None

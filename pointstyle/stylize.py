@@ -63,8 +63,9 @@ def stylize(
         at the content's positions (moved by the offsets when ``offsets=True``)
         with the new colours; with ``remove_outliers=True``, all but the content's
         stray points (a scan's outliers, far off its surface: their count is
-        ``result.info["outliers"]``, and without it a ``UserWarning`` says it). For a mesh content, ``result.cloud`` is the surface
-        samples and ``result.mesh`` the mesh, with the input's faces and vertex
+        ``result.info["outliers"]``, and without it a ``UserWarning`` says it).
+        For a mesh content, ``result.cloud`` is the surface samples and
+        ``result.mesh`` the mesh, with the input's faces and vertex
         order, its colours carried back to the vertices (or baked into a texture,
         ``mesh_colours="texture"``), of the kind passed in (trimesh in, trimesh
         out; open3d in, open3d out; a path gives a trimesh). A baseline that moves

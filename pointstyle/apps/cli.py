@@ -275,8 +275,8 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
     summary = _run_transfer(content, style, cfg, output, render_path, args.force, args.method, up=up,
                             style_up=style_up)
     dropped = summary["info"].get("outliers") if summary["info"].get("outliers_removed") else None
-    print(f"wrote {output} ({max(summary['steps'] - 1, 0)} steps, {summary['seconds']:.1f} s, stop: {summary['stop_reason']}"
-          + (f", {dropped} outliers removed" if dropped else "") + ")")
+    print(f"wrote {output} ({max(summary['steps'] - 1, 0)} steps, {summary['seconds']:.1f} s, "
+          f"stop: {summary['stop_reason']}" + (f", {dropped} outliers removed" if dropped else "") + ")")
     if render_path:
         print(f"wrote {render_path}")
     return 0
