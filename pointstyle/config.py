@@ -89,7 +89,8 @@ class StyleConfig:
     (``"gram"`` for ``vgg19``, as Gatys; ``"swd"`` for the point networks). ``"swd"`` (sliced Wasserstein: the whole
     feature distribution, Heitz et al. 2021; best on photographs), ``"gram"`` (Gatys: Gram matrices;
     best on regular periodic patterns such as stripes, use it with ``palette_weight=1``),
-    ``"gram+swd"`` (both), ``"nnfm"`` (nearest-neighbour feature matching), or the losses of
+    ``"gram+swd"`` (both), ``"nnfm"`` (nearest-neighbour feature matching, Kolkin et al. 2019:
+    each result feature's cosine distance to its nearest style feature), or the losses of
     Mazeika & Whitehead (2018) between the two feature *sets*: ``"chamfer"`` (Euclidean Chamfer
     distance, mean of each direction, summed), ``"hausdorff"`` (Hausdorff distance) and ``"sum"``
     (squared feature differences of corresponding rows, as a mean: the seed's squared sum over
@@ -97,6 +98,10 @@ class StyleConfig:
     draw, without replacement where the style has more rows, with extra draws where it has fewer).
     Chamfer and Hausdorff use the exact, memory-bounded nearest-neighbour search of
     :mod:`pointstyle.losses`."""
+    final_style_loss: Optional[Loss] = None
+    """The style loss of the last stage of a coarse-to-fine run (one of the ``style_loss`` choices),
+    a refinement at the working sample's full density after the coarser stages have laid the
+    layout; ``None``: ``style_loss`` throughout. A run of one stage uses ``style_loss``."""
     style_weight: float = 1.0
     """Weight of the style term. Each tap's loss is divided by the style's own scale at that tap
     (mean squared Gram entry; mean squared feature for ``"swd"`` and ``"sum"``; root mean squared
@@ -250,6 +255,7 @@ class StyleConfig:
         if self.network is not None and self.weights is not None:
             networks.check_weights(self.network, self.weights)  # raises naming what the network takes
         choice("style_loss", (None,) + LOSSES)
+        choice("final_style_loss", (None,) + LOSSES)
         choice("content_loss", CONTENT_LOSSES)
         choice("dtype", get_args(DType))
         choice("mesh_colours", get_args(MeshColours))

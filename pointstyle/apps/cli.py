@@ -135,7 +135,7 @@ def _config_from_args(args: argparse.Namespace):
         if getattr(args, "weights", None) not in (None, "random"):
             raise ConfigError(f"--random-weights is --weights random; it contradicts --weights {args.weights}")
         kw["weights"] = "random"
-    for name in ("network", "style_loss", "optimizer", "weights", "weights_dir"):
+    for name in ("network", "style_loss", "final_style_loss", "optimizer", "weights", "weights_dir"):
         v = getattr(args, name, None)
         if v is not None:
             kw[name] = v
@@ -517,6 +517,9 @@ def _add_style_options(p: argparse.ArgumentParser, steps_default: int) -> None:
     p.add_argument("--style-loss", dest="style_loss", default=None, metavar="LOSS",
                    help=f"loss between feature sets at each tap: {', '.join(LOSSES)} (default: the network's own, "
                         "gram for vgg19, swd for the point networks)")
+    p.add_argument("--final-style-loss", dest="final_style_loss", default=None, metavar="LOSS",
+                   help="the style loss of the last coarse-to-fine stage, a refinement at full density (one of "
+                        "the --style-loss choices; default: --style-loss throughout)")
     p.add_argument("--palette-weight", dest="palette_weight", type=float, default=None,
                    help="weight of the palette term (default 16)")
     p.add_argument("--direction", default=None,

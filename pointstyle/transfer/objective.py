@@ -18,7 +18,7 @@ from ..config import LOSSES, StyleConfig
 from ..errors import ConfigError
 from ..ops.determinism import det_mean, gather_rows
 
-__all__ = ["style_term", "Objective", "laplacian_sq", "neighbour_mean_sq"]
+__all__ = ["style_term", "Objective", "laplacian_sq", "neighbour_mean_sq", "NNFM_STYLE_ROWS"]
 
 
 class _Normalised(torch.nn.Module):
@@ -81,6 +81,21 @@ class _Corresponding(torch.nn.Module):
         return content_loss(features, self.target)
 
 
+#: style feature rows an NNFM term searches at most (a seeded subset of a larger tap): the search is
+#: (result rows x style rows) a step, and a random subset of a stationary texture's features holds its
+#: nearest neighbours nearly as well (bm_structure.py)
+NNFM_STYLE_ROWS = 4096
+
+
+def _rows_at_most(features: torch.Tensor, rows: int, seed: int) -> torch.Tensor:
+    """``features``, or a seeded random subset of ``rows`` of its rows (in their order) when it has more."""
+    if len(features) <= rows:
+        return features
+    g = torch.Generator().manual_seed(int(seed) + 2)
+    keep = torch.randperm(len(features), generator=g)[:rows].sort().values
+    return features[keep.to(features.device)]
+
+
 def _rms_row_norm(features: torch.Tensor) -> float:
     return float(torch.sqrt(det_mean((features.double() ** 2).sum(-1))))
 
@@ -118,7 +133,7 @@ def style_term(kind: str, style_features: torch.Tensor, cfg: StyleConfig, round_
         # det_mean: a plain .mean() of 32768+ numbers differs in the last bit between thread counts
         return _Normalised(sw, float(det_mean(style_features ** 2)))
     if kind == "nnfm":
-        return _Normalised(NNFMLoss(style_features), 1.0)
+        return _Normalised(NNFMLoss(_rows_at_most(style_features, NNFM_STYLE_ROWS, cfg.seed)), 1.0)
     if kind == "gram+swd":
         return _Sum(style_term("gram", style_features, cfg, round_, n), style_term("swd", style_features, cfg, round_, n))
     if kind in ("chamfer", "hausdorff"):  # distances: divided by a length, the rms feature-row norm

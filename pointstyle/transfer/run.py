@@ -12,6 +12,7 @@ and gathers the :class:`~pointstyle.StyleResult`.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import warnings
 from typing import Any, Optional
@@ -173,7 +174,9 @@ def _transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface:
         sub = c if len(st.index) == len(c) else c.take(st.index)
         rgb = sub.rgb if prev is None else _carry(prev, out.rgb, sub)
         last = i == len(stages) - 1
-        out = run_stage(ctx, sub, rgb, st.spacing, st.field_spacing, st.steps, surface if last else None, centre,
+        ctx_i = ctx if not (last and i > 0 and cfg.final_style_loss) else \
+            dataclasses.replace(ctx, style_loss=cfg.final_style_loss)
+        out = run_stage(ctx_i, sub, rgb, st.spacing, st.field_spacing, st.steps, surface if last else None, centre,
                         scale, desc="stylize" if len(stages) == 1 else f"stylize {i + 1}/{len(stages)}", last=last)
         history.extend(out.run.history if not history else out.run.history[1:])
         setup_seconds += time.perf_counter() - t0 - out.run.seconds  # its preparation and the carry
@@ -226,6 +229,7 @@ def _transfer(content: PointCloud, style: PointCloud, cfg: StyleConfig, surface:
         "weights_sha256": net.weights_sha256,
         "layers": layers,
         "style_loss": style_loss,
+        "final_style_loss": cfg.final_style_loss if len(stages) > 1 else None,
         "layer_weights": cfg.tap_weights(layers),
         "content_layer": content_layer,
         "optimizer_resets": resets,

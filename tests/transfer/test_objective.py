@@ -23,7 +23,7 @@ def test_a_style_term_is_zero_on_the_style_and_scale_free(kind):
     loss, scaled = style_term(kind, s, cfg, 0, len(x)), style_term(kind, 10 * s, cfg, 0, len(x))
     a, b = float(loss(x)), float(scaled(10 * x))
     assert a > 0 and b == pytest.approx(a, rel=1e-5, abs=1e-9)
-    if kind in ("gram", "swd", "chamfer", "hausdorff", "sum", "gram+swd"):
+    if kind in ("gram", "swd", "chamfer", "hausdorff", "sum", "gram+swd", "nnfm"):
         assert float(style_term(kind, s, cfg, 0, len(s))(s)) == pytest.approx(0.0, abs=1e-9)
 
 
@@ -115,3 +115,26 @@ def test_gram_plus_swd_is_the_sum_of_both_normalised_terms():
     both = _style_term("gram+swd", target, cfg, 2, 200)(x)
     parts = _style_term("gram", target, cfg, 2, 200)(x) + _style_term("swd", target, cfg, 2, 200)(x)
     assert float(both) == pytest.approx(float(parts), rel=1e-6) and float(both) > 0
+
+
+def test_nnfm_searches_a_seeded_subset_of_a_large_style(monkeypatch):
+    """Beyond NNFM_STYLE_ROWS style rows the term matches against a seeded subset of them: the
+    same subset for the same seed, another for another seed, every row of a smaller style."""
+    from pointstyle.losses import nnfm_loss
+    from pointstyle.transfer import objective
+
+    monkeypatch.setattr(objective, "NNFM_STYLE_ROWS", 50)
+    g = torch.Generator().manual_seed(0)
+    target, x = torch.rand(400, 6, generator=g, dtype=torch.float64), torch.rand(80, 6, generator=g,
+                                                                                 dtype=torch.float64)
+    term = style_term("nnfm", target, StyleConfig(seed=3), 0, 80)
+    rows = term.loss.style
+    assert rows.shape == (50, 6)
+    # the subset is rows of the (normalised) style, in order
+    full = torch.nn.functional.normalize(target, dim=-1)
+    hit = [int(torch.nonzero((full == r).all(1))[0]) for r in rows]
+    assert hit == sorted(hit) and len(set(hit)) == 50
+    assert float(term(x)) == pytest.approx(float(nnfm_loss(x, target[hit])), rel=1e-9)
+    assert torch.equal(style_term("nnfm", target, StyleConfig(seed=3), 0, 80).loss.style, rows)
+    assert not torch.equal(style_term("nnfm", target, StyleConfig(seed=4), 0, 80).loss.style, rows)
+    assert style_term("nnfm", target[:40], StyleConfig(seed=3), 0, 80).loss.style.shape == (40, 6)

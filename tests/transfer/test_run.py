@@ -44,3 +44,42 @@ def test_the_run_takes_its_threads_and_gives_them_back(monkeypatch):
     transfer(content, style, StyleConfig(steps=2, progress=False, threads=2))
     transfer(content, style, StyleConfig(steps=2, progress=False))
     assert seen == [2, before] and torch.get_num_threads() == before
+
+
+def test_the_final_style_loss_is_the_last_stages_and_only_its():
+    """final_style_loss changes the last stage alone: the coarse stages run as before (same steps,
+    same loss history up to the last stage), the last stage then matches nearest features, which
+    its end state shows (the NNFM distance is lower than after the default's last stage)."""
+    from pointstyle.transfer import objective
+
+    content, style = _pair()
+    cfg = StyleConfig(steps=24, progress=False, pyramid=(2, 1), pyramid_steps=(0.5, 0.5))
+    base = transfer(content, style, cfg)
+    assert len(base.info["stages"]) == 2
+    nn = transfer(content, style, cfg.replace(final_style_loss="nnfm"))
+    first = base.info["stages"][0]["steps_run"]
+    assert nn.info["stages"][0]["steps_run"] == first and nn.history[:first + 1] == base.history[:first + 1]
+    assert nn.info["final_style_loss"] == "nnfm" and base.info["final_style_loss"] is None
+    assert not torch.equal(nn.cloud.rgb, base.cloud.rgb)
+    # the last stage's terms are NNFM's: its end value is the cosine distance (at most 2 a tap), not Gram's
+    taps = base.info["layers"]
+    nnfm_end = sum(nn.losses[f"style/{t}"] / nn.info["layer_weights"][t] for t in taps if nn.info["layer_weights"][t])
+    assert 0 < nnfm_end < 2 * len(taps)
+    # and the NNFM distance of its result is lower than the default's, measured the same way
+    def nnfm_of(result):
+        from pointstyle.ops import geometry
+        from pointstyle import networks
+        from pointstyle.prepare import normalise_cloud, prepare_image_style
+
+        sub, _, _ = normalise_cloud(result.cloud)
+        net = networks.load("vgg19")
+        h = geometry.point_spacing(sub.xyz.double().numpy())
+        s, step = prepare_image_style(style, h, cfg.style_scale, cfg.max_style_points)
+        s = s.to(dtype=torch.float32)
+        fs = net(s.xyz, s.normals, s.rgb, net.prepare(s, spacing=step))
+        fc = net(sub.xyz, sub.normals, sub.rgb, net.prepare(sub, spacing=step))
+        return sum(float(objective.style_term("nnfm", fs[t], cfg)(fc[t])) for t in taps)
+    assert nnfm_of(nn) < nnfm_of(base)
+    one = cfg.replace(pyramid=(1,), pyramid_steps=(1.0,), steps=6)  # one stage: style_loss throughout
+    assert torch.equal(transfer(content, style, one).cloud.rgb,
+                       transfer(content, style, one.replace(final_style_loss="nnfm")).cloud.rgb)
