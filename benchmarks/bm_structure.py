@@ -3,6 +3,7 @@
     python benchmarks/bm_structure.py                       # every pair, 20k points, the default
     python benchmarks/bm_structure.py --pairs cylinder-tiling --variant sharp:palette_weight=64
     python benchmarks/bm_structure.py --sheet               # also results/structure_sheet.png
+    python benchmarks/bm_structure.py --report              # only rewrite structure.md from structure.json
 
 For each pair (a shape of :mod:`pointstyle.data.calibration` x a style: regular
 stripes, a brick wall, a tiling of hexagons in three flat colours with dark grout,
@@ -143,8 +144,8 @@ def markdown(data: dict) -> str:
         out += [f"## {name}" + ("" if pair["regular"] else " (photograph)"), "",
                 "| result | s | " + " | ".join(MEASURES) + " |", "|---|---|" + "---|" * len(MEASURES)]
         for label, r in rows.items():
-            cells = [f"{r[k]:.3g} ({r[f'{k}_x_ideal']:.2f}x)" if label != "ideal" else f"{r[k]:.3g}"
-                     for k in MEASURES]
+            cells = [f"{r[k]:.3g} ({r[f'{k}_x_ideal']:.2f}x)" if label != "ideal" and np.isfinite(r[f"{k}_x_ideal"])
+                     else f"{r[k]:.3g}" for k in MEASURES]
             secs = f"{r['seconds']:.1f}" if "seconds" in r else ""
             out.append(f"| {label} | {secs} | " + " | ".join(cells) + " |")
         out.append("")
@@ -160,7 +161,12 @@ def main(argv=None) -> int:
     ap.add_argument("--sheet", action="store_true")
     ap.add_argument("--tag", default="")
     ap.add_argument("--out", type=Path, default=RESULTS)
+    ap.add_argument("--report", action="store_true", help="only rewrite the .md from the .json")
     args = ap.parse_args(argv)
+    stem = "structure" + (f"_{args.tag}" if args.tag else "")
+    if args.report:
+        (args.out / f"{stem}.md").write_text(markdown(json.loads((args.out / f"{stem}.json").read_text())))
+        return 0
     import torch
 
     torch.set_num_threads(args.threads)
@@ -181,7 +187,6 @@ def main(argv=None) -> int:
         sys.stdout.flush()
     data["wall_s"], data["peak_rss_gib"] = time.time() - t0, peak_rss_gib()
     args.out.mkdir(parents=True, exist_ok=True)
-    stem = "structure" + (f"_{args.tag}" if args.tag else "")
     (args.out / f"{stem}.json").write_text(json.dumps(data, indent=1))
     (args.out / f"{stem}.md").write_text(markdown(data))
     if args.sheet:
