@@ -14,7 +14,6 @@ median over the strips. Writes ``results/period.json``.
 from __future__ import annotations
 
 import argparse
-import ast
 import json
 import sys
 import time
@@ -23,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import RESULTS, machine  # noqa: E402
+from common import RESULTS, machine, parse_fields  # noqa: E402
 
 
 def course_period(rgb: np.ndarray, angle: np.ndarray, z: np.ndarray) -> float:
@@ -57,13 +56,7 @@ def main(argv=None) -> int:
     from pointstyle.data.pairs import smooth_colours
     from pointstyle.io import image_to_cloud
 
-    fields = {}
-    for item in args.set:
-        key, _, value = item.partition("=")
-        try:
-            fields[key] = ast.literal_eval(value)
-        except (ValueError, SyntaxError):
-            fields[key] = value
+    fields = parse_fields(args.set)
     shape, style = cal.cylinder(args.points), cal.bricks_image()
     content = smooth_colours(shape.cloud)
     z = shape.cloud.xyz[:, 2].numpy()

@@ -31,7 +31,6 @@ each result, and a close view of each (a quarter of the frame, enlarged).
 from __future__ import annotations
 
 import argparse
-import ast
 import json
 import sys
 import time
@@ -40,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import RESULTS, machine, peak_rss_gib  # noqa: E402
+from common import RESULTS, machine, parse_fields, peak_rss_gib  # noqa: E402
 
 REGULAR = ("stripes", "bricks", "tiling", "demo")
 PHOTOS = ("coffee", "immunohistochemistry", "chelsea")
@@ -63,14 +62,7 @@ def styles() -> dict:
 
 def parse_variant(text: str) -> tuple[str, dict]:
     name, _, body = text.partition(":")
-    fields = {}
-    for item in filter(None, body.split(",")):
-        key, _, value = item.partition("=")
-        try:
-            fields[key.strip()] = ast.literal_eval(value.strip())
-        except (ValueError, SyntaxError):
-            fields[key.strip()] = value.strip()
-    return name, fields
+    return name, parse_fields(filter(None, body.split(",")))
 
 
 def run_pair(name: str, points: int, variants: list, seed: int = 0) -> tuple[dict, dict]:

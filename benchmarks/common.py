@@ -45,3 +45,17 @@ def write_json(name: str, data: dict[str, Any]) -> Path:
     RESULTS.mkdir(parents=True, exist_ok=True)
     return _write(data, RESULTS / name, force=True)
 
+
+
+def parse_fields(items) -> dict[str, Any]:
+    """``["KEY=VALUE", ...]`` as StyleConfig fields, each value read as a Python literal (else a string)."""
+    import ast
+
+    fields: dict[str, Any] = {}
+    for item in items:
+        key, _, value = item.partition("=")
+        try:
+            fields[key.strip()] = ast.literal_eval(value.strip())
+        except (ValueError, SyntaxError):
+            fields[key.strip()] = value.strip()
+    return fields
